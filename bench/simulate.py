@@ -1,0 +1,65 @@
+"""Speed of the exact simulator (issue: core).
+
+Prints the median wall time over repeated runs (compilation excluded) of
+
+* the paper case 1: closed loop, 0.3 s simulated at dt = 1e-5 (30 000 steps);
+  goal <= 50 ms;
+* a constant-grip hold test: 1 s at dt = 1e-3 (1000 steps); goal <= 2 ms.
+
+Run: ``python bench/simulate.py [--repeat 30]``.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import safegrasp as sg
+from safegrasp.contact import n_min
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def median_time(fn, repeat):
+    fn()  # compile / warm caches
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts), min(ts), max(ts)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=30)
+    a = ap.parse_args()
+    paper = sg.load_design(ROOT / "designs" / "paper_stationary.toml")
+    hold = paper.replace({"controller.kind": "constant",
+                          "controller.normal_force": 1.05 * n_min(0, 0.001, 1.0, 0.4, 0.2),
+                          "sim.duration": 1.0, "sim.dt": 1e-3})
+    rows = [
+        ("paper case 1 (30 000 steps, closed loop)", lambda: sg.simulate(paper), 50e-3),
+        ("constant-grip hold test (1000 steps)", lambda: sg.simulate(hold), 2e-3),
+        ("  kernel only, paper case 1", None, None),
+    ]
+    from safegrasp import stepping
+    P, Q, seg = stepping.pack(paper)
+    H = stepping.new_history(int(Q[3]))
+    S = stepping.new_summary()
+    rows[2] = ("  kernel only, paper case 1 (no Python wrapper)",
+               lambda: stepping.run(P, Q, *seg, stepping.NO_SCHEDULE, True, H, S), None)
+    print(f"{'case':<48} {'median':>10} {'min':>10} {'max':>10} {'goal':>8}")
+    for name, fn, goal in rows:
+        med, lo, hi = median_time(fn, a.repeat)
+        g = f"{goal * 1e3:.0f} ms" if goal else ""
+        ok = "" if goal is None else ("  ok" if med <= goal else "  OVER GOAL")
+        print(f"{name:<48} {med * 1e3:8.3f}ms {lo * 1e3:8.3f}ms {hi * 1e3:8.3f}ms {g:>8}{ok}")
+    r = sg.simulate(paper).summary()
+    print(f"paper case 1: held={r['held']} final N={r['final_normal_force']:.6f} N "
+          f"(expect {9.81 / 0.8 + 0.3:.6f})")
+
+
+if __name__ == "__main__":
+    main()

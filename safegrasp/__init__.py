@@ -1,0 +1,24 @@
+"""safegrasp: safe grasping with a two-jaw gripper.
+
+Exact line-contact friction through all five modes, an exact closed-loop
+simulator, minimum-normal-force lower bounds, controller tuning and reports.
+See ``../PHYSICS.md`` conventions, reproduced in the README: SI units, ``y`` up,
+``N`` the normal force of ONE jaw, ``k_N >= 0`` (the paper prints -0.75).
+
+Quick use::
+
+    import safegrasp
+    d = safegrasp.load_design("designs/paper_stationary.toml",
+                              overrides={"object.com_offset": 0.002})
+    r = safegrasp.simulate(d)
+    r.summary()["held"], r.summary()["final_normal_force"]
+"""
+from .design import Design, DesignError, load_design, design_from_dict
+from .simulate import simulate, SimulationResult, SimulationError
+from .bounds import static_bounds, worst_case
+from . import contact, controllers
+
+__version__ = "0.1.0"
+
+__all__ = ["Design", "DesignError", "load_design", "design_from_dict", "simulate", "SimulationResult",
+           "SimulationError", "static_bounds", "worst_case", "contact", "controllers", "__version__"]

@@ -1,0 +1,40 @@
+"""``safegrasp simulate DESIGN [--set K=V ...] [--json] [-o DIR]``."""
+from __future__ import annotations
+
+from .common import add_design_args, design_from_args, emit
+
+
+def add_parser(sub):
+    p = sub.add_parser("simulate", help="simulate the closed loop exactly",
+                       description="Simulate a design's closed loop through all five friction modes.")
+    add_design_args(p)
+    p.add_argument("-o", "--output", metavar="DIR", help="also write history.csv and summary.json here")
+    p.set_defaults(func=run)
+
+
+def run(args):
+    from ..simulate import simulate
+    d = design_from_args(args)
+    r = simulate(d)
+    s = r.summary()
+    if args.output:
+        r.write(args.output)
+    mt = ", ".join(f"{k} {v * 1e3:.3g} ms" for k, v in s["mode_time"].items() if v > 0)
+    lines = [
+        f"{d.name}: {r.message}",
+        f"  held                {s['held']}",
+        f"  final normal force  {s['final_normal_force']:.6g} N (peak {s['peak_normal_force']:.6g} N, "
+        f"mean {s['mean_normal_force']:.6g} N, one jaw)",
+        f"  slip                {s['slip'] * 1e3:.6g} mm (up +)",
+        f"  rotation            {s['rotation']:.6g} rad",
+        f"  settle time         " + (f"{s['settle_time'] * 1e3:.6g} ms" if s["settle_time"] is not None
+                                     else "- (not settled)"),
+        f"  final mode          {s['final_mode']}",
+        f"  mode time           {mt}",
+    ]
+    if s["stopped"]:
+        lines.append(f"  stopped             {s['stopped']}")
+    if args.output:
+        lines.append(f"  wrote               {args.output}/history.csv, {args.output}/summary.json")
+    emit(args, s, lines)
+    return 0

@@ -1,0 +1,116 @@
+"""Atomic output: nothing a user had is lost if a run fails or is interrupted.
+
+Every file is written to a temporary file in the same directory, flushed
+and fsync'ed, then moved over the target with :func:`os.replace` (atomic on
+POSIX); a whole directory (a report) is built beside its target and swapped
+in at the end.
+"""
+from __future__ import annotations
+
+import io
+import json
+import os
+import shutil
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator, Mapping, Sequence
+
+import numpy as np
+
+__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_json", "write_csv", "read_csv",
+           "atomic_directory"]
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; returns the path."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return p
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write UTF-8 ``text`` to ``path`` atomically; returns the path."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_json(path: str | Path, obj) -> Path:
+    """Write ``obj`` as indented JSON atomically (NaN and inf are refused)."""
+    return atomic_write_text(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
+
+
+def write_csv(path: str | Path, columns: Mapping[str, Sequence[float]],
+              extra: Mapping[str, Sequence[str]] | None = None) -> Path:
+    """Write equal-length numeric columns (and optional string columns) as CSV, atomically.
+
+    Floats are written with 17 significant digits so that they read back
+    bit-identical.
+    """
+    names = list(columns)
+    arrs = [np.asarray(columns[k], dtype=float) for k in names]
+    xs = list((extra or {}).items())
+    n = len(arrs[0]) if arrs else (len(xs[0][1]) if xs else 0)
+    buf = io.StringIO()
+    buf.write(",".join(names + [k for k, _ in xs]) + "\n")
+    if arrs:
+        body = np.column_stack(arrs)
+        lines = [",".join(f"{v:.17g}" for v in row) for row in body]
+    else:
+        lines = [""] * n
+    for r in range(n):
+        parts = [lines[r]] if arrs else []
+        parts += [str(col[r]) for _, col in xs]
+        buf.write(",".join(parts) + "\n")
+    return atomic_write_text(path, buf.getvalue())
+
+
+def read_csv(path: str | Path) -> dict[str, np.ndarray]:
+    """Read a CSV written by :func:`write_csv` into ``{column: array}`` (strings stay strings)."""
+    with open(path, encoding="utf-8") as f:
+        header = f.readline().strip().split(",")
+        rows = [ln.rstrip("\n").split(",") for ln in f if ln.strip()]
+    out = {}
+    for j, name in enumerate(header):
+        col = [r[j] for r in rows]
+        try:
+            out[name] = np.array([float(v) for v in col])
+        except ValueError:
+            out[name] = np.array(col)
+    return out
+
+
+@contextmanager
+def atomic_directory(target: str | Path) -> Iterator[Path]:
+    """Build a directory beside ``target`` and swap it in only if the block succeeds.
+
+    On an exception the previous ``target`` is left untouched and the
+    half-built directory is removed.
+    """
+    t = Path(target)
+    t.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{t.name}.", suffix=".tmp", dir=t.parent))
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    old = None
+    if t.exists():
+        old = t.parent / f".{t.name}.old.{os.getpid()}"
+        os.replace(t, old)
+    os.replace(tmp, t)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
