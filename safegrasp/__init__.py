@@ -16,9 +16,12 @@ Quick use::
 from .design import Design, DesignError, load_design, design_from_dict
 from .simulate import simulate, SimulationResult, SimulationError
 from .bounds import static_bounds, worst_case
+from .batch import simulate_batch, BatchResult
+from .critical import critical_value, CriticalResult
 from . import contact, controllers
 
 __version__ = "0.1.0"
 
 __all__ = ["Design", "DesignError", "load_design", "design_from_dict", "simulate", "SimulationResult",
-           "SimulationError", "static_bounds", "worst_case", "contact", "controllers", "__version__"]
+           "SimulationError", "static_bounds", "worst_case", "contact", "controllers", "__version__",
+           "simulate_batch", "BatchResult", "critical_value", "CriticalResult"]

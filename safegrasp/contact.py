@@ -29,6 +29,8 @@ import math
 import numpy as np
 from numba import njit
 
+from . import jitcache
+
 __all__ = [
     "MODES", "STICK", "INCIPIENT_TRANSLATIONAL", "INCIPIENT_ROTATIONAL", "TRANSLATIONAL_SLIP",
     "ROTATIONAL_SLIP", "friction_wrench", "in_limit_set", "limit_moment", "n_min", "n_req",
@@ -437,3 +439,7 @@ def proximal_step(w_hat, om_hat, N, m, I, mu, b, c, h, tol=1e-3):
     mode = np.empty(arrs[0].size, dtype=np.int64)
     _prox_arr(*arrs, out, mode)
     return _ret(shape, out[0], out[1], out[2], out[3], mode)
+
+
+# numba caches per file; compiled callers embed code from other modules
+jitcache.refresh(__name__)

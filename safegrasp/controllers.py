@@ -38,6 +38,8 @@ import math
 
 from numba import njit
 
+from . import jitcache
+
 from .contact import _n_req, _mu_from_wrench
 
 __all__ = [
@@ -146,3 +148,6 @@ def _codes(design):
     """Integer codes of the design's controller and estimator (for the kernel)."""
     return CONTROLLERS.index(design.controller.kind), ESTIMATORS.index(design.estimator.kind)
 
+
+# numba caches per file; compiled callers embed code from other modules
+jitcache.refresh(__name__)

@@ -14,14 +14,13 @@ the value and what is allowed.
 """
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
 from .errors import DesignError
-from .schema import (SCHEMA, REQUIRED_BY_CONTROLLER, REQUIRED_BY_MOTION, G, coerce as _coerce, format_value,
+from .schema import (SCHEMA, REQUIRED_BY_CONTROLLER, REQUIRED_BY_MOTION, coerce as _coerce, format_value,
                      _err)
 
 __all__ = [

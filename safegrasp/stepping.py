@@ -30,6 +30,8 @@ import math
 import numpy as np
 from numba import njit
 
+from . import jitcache
+
 from .contact import prox_step, STICK, INCIPIENT_ROTATIONAL
 from .controllers import _update_estimate, _demand, _command, CONSTANT, KNOWN, CONTROLLERS, ESTIMATORS
 from .design import Design, motion_segments
@@ -252,3 +254,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, S):
     S[21] = F
     S[22] = Mo
     return rows
+
+
+# numba caches per file; compiled callers embed code from other modules
+jitcache.refresh(__name__)

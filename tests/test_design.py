@@ -1,7 +1,4 @@
 """Design files: schema, overrides, and one-line errors for bad input (API and CLI)."""
-import json
-import textwrap
-
 import pytest
 
 import safegrasp as sg

@@ -1,5 +1,4 @@
 """The exact simulator against closed forms (PHYSICS.md section 5) and physical invariants."""
-import math
 from pathlib import Path
 
 import numpy as np

@@ -27,7 +27,7 @@ def run(args):
         f"mean {s['mean_normal_force']:.6g} N, one jaw)",
         f"  slip                {s['slip'] * 1e3:.6g} mm (up +)",
         f"  rotation            {s['rotation']:.6g} rad",
-        f"  settle time         " + (f"{s['settle_time'] * 1e3:.6g} ms" if s["settle_time"] is not None
+        "  settle time         " + (f"{s['settle_time'] * 1e3:.6g} ms" if s["settle_time"] is not None
                                      else "- (not settled)"),
         f"  final mode          {s['final_mode']}",
         f"  mode time           {mt}",
