@@ -1,5 +1,6 @@
 """The line-contact friction law against closed forms, quadrature and a brute-force solver."""
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -120,7 +121,7 @@ def test_classify_labels():
 # ------------------------------------------------------------ proximal step
 
 @st.composite
-def prox_inputs(draw):
+def prox_inputs(draw, smallest=1e-6):
     b = draw(st.floats(0.02, 0.5))
     c = draw(st.floats(-0.45, 0.45)) * b
     m = draw(st.floats(0.05, 5))
@@ -131,8 +132,10 @@ def prox_inputs(draw):
     # free twist on the scale of what friction can stop in one step, so all modes occur
     sw = 2 * h * mu * N / m
     so = 2 * h * mu * N * b / I
-    w_hat = draw(st.floats(-3, 3)) * sw
-    om_hat = draw(st.floats(-3, 3)) * so
+    # zero, or at least `smallest` of what friction stops in one step (smaller is round-off, not physics)
+    scale = st.one_of(st.just(0.0), st.floats(smallest, 3.0).flatmap(lambda x: st.sampled_from([x, -x])))
+    w_hat = draw(scale) * sw
+    om_hat = draw(scale) * so
     return dict(w_hat=w_hat, om_hat=om_hat, N=N, m=m, I=I, mu=mu, b=b, c=c, h=h)
 
 
@@ -172,26 +175,31 @@ def _brute_force(p, n=4000):
     b, c = p["b"], p["c"]
     z = (np.arange(n) + 0.5) / n * b - b / 2 - c      # CoM coordinates
     dz = b / n
-    nu = cvxpy.Variable(2)
     sm, si = math.sqrt(p["m"]), math.sqrt(p["I"])
-    # scale rows so both velocity components are O(1) for the solver
-    sw = max(abs(p["w_hat"]), 1e-9)
-    so = max(abs(p["om_hat"]), 1e-9)
-    S = np.diag([sw, so])
+    # one velocity scale for both components (w in m/s, om*b in m/s) keeps the variables O(1)
+    V = abs(p["w_hat"]) + b * abs(p["om_hat"])
     x = cvxpy.Variable(2)
-    nu = S @ x
+    nu = cvxpy.hstack([V * x[0], (V / b) * x[1]])
     J = (0.5 * cvxpy.sum_squares(cvxpy.multiply(np.array([sm, si]), nu - np.array([p["w_hat"], p["om_hat"]])))
          + 2 * p["h"] * p["mu"] * p["N"] / b * dz * cvxpy.sum(cvxpy.abs(nu[0] + nu[1] * z)))
-    prob = cvxpy.Problem(cvxpy.Minimize(J))
-    prob.solve(solver="CLARABEL", tol_gap_abs=1e-14, tol_gap_rel=1e-14, tol_feas=1e-14)
-    assert prob.status == "optimal"
-    return float(nu.value[0]), float(nu.value[1])
+    # the objective scaled to O(1) (same minimiser) keeps the solver's absolute tolerances meaningful
+    J0 = 0.5 * (p["m"] * V ** 2 + p["I"] * (V / b) ** 2)
+    prob = cvxpy.Problem(cvxpy.Minimize(J / J0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)   # "may be inaccurate": judged by the status below
+        prob.solve(solver="CLARABEL", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
+    # at a stick optimum (the kink of D) Clarabel may flag its last digits; the point is still compared
+    assert prob.status in ("optimal", "optimal_inaccurate")
+    return V * float(x.value[0]), (V / b) * float(x.value[1])
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(p=prox_inputs())
+@given(p=prox_inputs(smallest=1e-3))   # deeper in stick the conic solve is ill-conditioned (answer: 0)
 def test_prox_step_agrees_with_brute_force(p):
     w, om, F, T, mode = proximal_step(**p)
+    if p["w_hat"] == 0.0 and p["om_hat"] == 0.0:
+        assert (w, om) == (0.0, 0.0)
+        return
     wb, ob = _brute_force(p)
     # the closed form is the exact minimiser: never worse than the conic solution
     assert _objective(w, om, p) <= _objective(wb, ob, p) + 1e-9 * (1e-12 + abs(_objective(wb, ob, p)))
