@@ -22,6 +22,29 @@ from . import contact, controllers
 
 __version__ = "0.1.0"
 
+# Solver-backed parts load on first use: importing cvxpy, CasADi and
+# python-control costs about a second that `safegrasp simulate` need not pay.
+_LAZY = {
+    "no_slip_bound": "trajectory", "TrajectoryBound": "trajectory", "least_envelope": "trajectory",
+    "optimize_grasp": "optimize", "GraspOptimum": "optimize",
+    "tune": "tuning", "TuningResult": "tuning",
+    "linear_analysis": "analysis", "LoopAnalysis": "analysis",
+    "estimator_study": "estimators",   # (sweep: `from safegrasp.sweep import sweep`; the module has its name)
+    "build_report": "report",
+}
+
 __all__ = ["Design", "DesignError", "load_design", "design_from_dict", "simulate", "SimulationResult",
            "SimulationError", "static_bounds", "worst_case", "contact", "controllers", "__version__",
-           "simulate_batch", "BatchResult", "critical_value", "CriticalResult"]
+           "simulate_batch", "BatchResult", "critical_value", "CriticalResult", *_LAZY]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+        mod = importlib.import_module(f".{_LAZY[name]}", __name__)
+        return getattr(mod, name)
+    raise AttributeError(f"module 'safegrasp' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

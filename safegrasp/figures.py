@@ -25,7 +25,8 @@ from matplotlib.patches import Patch, Rectangle
 from .contact import MODES
 
 __all__ = ["CONTROLLER_STYLE", "MODE_COLORS", "MODE_LABELS", "RenderedFigure", "render", "new_figure",
-           "velocity_profile", "time_histories", "limit_set", "offset_study", "held_map"]
+           "velocity_profile", "time_histories", "limit_set", "offset_study", "held_map", "bounds_vs_controllers",
+           "estimator_bias", "validation_distributions"]
 
 #: Colour, line style and marker per controller kind (Okabe-Ito palette:
 #: colour-blind safe; the line style keeps them apart in grey-scale print).
@@ -396,4 +397,94 @@ def held_map(title, c, m, held, boundary, box, kind) -> Figure:
     ax.set_ylabel("mass m (kg)")
     ax.set_title(title)
     fig.legend(loc="outside lower center", ncol=4, frameon=False)
+    return fig
+
+
+# --------------------------------------------------------------------------
+# lower bounds against controllers; estimator bias
+# --------------------------------------------------------------------------
+
+@_styled
+def bounds_vs_controllers(title, t_lb, N_lb, slip_allowed, curves) -> Figure:
+    """Normal force of each controller against the no-slip bound (and the slip-allowed optimum).
+
+    ``curves``: ``(kind, t, N)`` per controller (s, N); ``slip_allowed``:
+    ``(t, N)`` or None.
+    """
+    fig = new_figure(7.2, 3.0)
+    ax = fig.add_subplot(1, 1, 1)
+    ax.plot(t_lb * 1e3, N_lb, color="black", lw=2.2, alpha=0.35, label="no-slip lower bound", zorder=1)
+    if slip_allowed is not None:
+        ax.plot(slip_allowed[0] * 1e3, slip_allowed[1], color="black", lw=0.9, ls="--",
+                label="least force with bounded slip", zorder=2)
+    top = 1.15 * max([float(np.max(N_lb))] + [float(np.percentile(N, 99.5)) for _, _, N in curves])
+    for kind, t, N in curves:
+        st = CONTROLLER_STYLE[kind]
+        i = _envelope(np.arange(t.size), N)
+        ax.plot(t[i] * 1e3, N[i], color=st["color"], ls=st["ls"], label=st["label"], zorder=3)
+    ax.set_ylim(0, top)
+    ax.set_xlabel("t (ms)")
+    ax.set_ylabel("N (N, one jaw)")
+    ax.set_title(f"{title}: normal force against the lower bounds")
+    ax.legend(loc="upper right", ncols=2, frameon=False)
+    return fig
+
+
+@_styled
+def estimator_bias(title, c, bias, share_rot, estimators) -> Figure:
+    """Final ``mu_hat - mu`` against the CoM offset per estimator, with the share of rotational slip.
+
+    ``c`` in m, ``bias[e]`` per estimator, ``share_rot[e]`` the fraction of
+    the run in rotational slip.
+    """
+    fig = new_figure(7.2, 2.8)
+    ax1 = fig.add_subplot(1, 2, 1)
+    ax2 = fig.add_subplot(1, 2, 2)
+    styles = {"max_ratio": ("#0072B2", "-", "o", "max |F|/N"),
+              "limit_surface": ("#CC79A7", "--", "s", "limit-surface estimate")}
+    for e in estimators:
+        col, ls, mk, lab = styles.get(e, ("#4D4D4D", ":", "^", e))
+        ax1.plot(c * 1e3, bias[e], color=col, ls=ls, marker=mk, ms=3, label=lab)
+        ax2.plot(c * 1e3, share_rot[e] * 100, color=col, ls=ls, marker=mk, ms=3, label=lab)
+    ax1.axhline(0, **_REF)
+    ax1.set_xlabel("CoM offset c (mm)")
+    ax1.set_ylabel("final mu_hat - mu (-)")
+    ax1.set_title("estimator bias")
+    ax1.legend(frameon=False)
+    ax2.set_xlabel("CoM offset c (mm)")
+    ax2.set_ylabel("time in rotational slip (%)")
+    ax2.set_title("rotational slip")
+    fig.suptitle(title)
+    return fig
+
+
+@_styled
+def validation_distributions(title, sets, slip_tol) -> Figure:
+    """Empirical distributions over validation scenarios: ``|final slip|`` and mean force / lower bound.
+
+    ``sets``: ``{controller style key: (slip (m), ratio (-), held (bool))}``.
+    """
+    fig = new_figure(7.2, 2.8)
+    ax1 = fig.add_subplot(1, 2, 1)
+    ax2 = fig.add_subplot(1, 2, 2)
+    for key, (slip, ratio, held) in sets.items():
+        st = CONTROLLER_STYLE[key]
+        lab = "tuned gains" if key == "tuned" else "paper gains"
+        for ax, y in ((ax1, np.abs(np.asarray(slip)) * 1e3), (ax2, np.asarray(ratio))):
+            o = np.argsort(y)
+            q = (np.arange(y.size) + 1) / y.size * 100
+            ax.plot(y[o], q, color=st["color"], ls=st["ls"], label=lab)
+            bad = ~np.asarray(held, dtype=bool)[o]
+            if bad.any():
+                ax.plot(y[o][bad], q[bad], ls="none", marker=st["marker"], mfc="none", mec=st["color"], ms=4)
+    ax1.axvline(slip_tol * 1e3, color="black", lw=0.9, ls=":", label="slip_tol")
+    ax1.set_xscale("symlog", linthresh=1e-3)
+    ax1.set_xlabel("|final slip| (mm)")
+    ax1.set_ylabel("scenarios (%)")
+    ax1.set_title("final slip")
+    ax1.legend(frameon=False, loc="lower right")
+    ax2.set_xlabel("mean N / no-slip lower bound (-)")
+    ax2.set_ylabel("scenarios (%)")
+    ax2.set_title("force ratio")
+    fig.suptitle(f"{title}: exact validation over the uncertainty set")
     return fig

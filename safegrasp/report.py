@@ -39,7 +39,9 @@ from .figures import RenderedFigure, render
 from .io import atomic_directory, atomic_write_bytes, atomic_write_json, atomic_write_text
 from .progress import Progress
 from .report_blocks import FigureRef, Finding, Section, Text, render_html, render_markdown
-from .report_offsets import section_offsets
+from .report_bounds import section_bounds
+from .report_robustness import section_com_offset
+from .report_tuning import section_tuning
 from .report_sections import section_designs, section_findings, section_limit_set, section_reproduction
 from .simulate import SimulationResult, simulate
 
@@ -50,7 +52,9 @@ SECTIONS: list[Callable[["ReportContext"], Section]] = [
     section_designs,
     section_reproduction,
     section_limit_set,
-    section_offsets,
+    section_bounds,
+    section_com_offset,
+    section_tuning,
     section_findings,
 ]
 
@@ -91,6 +95,13 @@ class ReportContext:
         if key not in self._cache:
             self._cache[key] = simulate(design)
         return self._cache[key]
+
+    def memo(self, key: str, fn: Callable):
+        """``fn()`` computed once per report under ``key`` (for results two sections share)."""
+        k = ("memo", key)
+        if k not in self._cache:
+            self._cache[k] = fn()
+        return self._cache[k]
 
     def result(self, design: Design) -> SimulationResult:
         """The run of a design as given."""

@@ -143,8 +143,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "rot_tol": Field("number", "rad", "largest allowed |rotation| at the end of every scenario", default=0.02,
                          check=_gt0),
         "stability_margin": Field("number", "-",
-                                  "required distance of the sampled closed-loop poles from the unit circle",
-                                  default=0.1, check=_ge0),
+                                  "required modulus margin min|1 + L| = 1/||S||_inf of the sampled stick-mode "
+                                  "loop at controller.rate (0.5: ||S||_inf <= 2, so gain margin >= 2 and phase "
+                                  "margin >= 29 deg; 0: stable only)",
+                                  default=0.5, check=lambda v: None if 0 <= v < 1 else "must be in [0, 1)"),
     },
 }
 

@@ -65,70 +65,54 @@ def _weights(n):
 # cvxpy + Clarabel
 # --------------------------------------------------------------------------
 
-class _Cvx:
-    def __init__(self, n, kind, has_N0, has_rate):
-        import cvxpy as cp
-        self.cp = cp
-        N = cp.Variable(n + 1, nonneg=True, name="N")
-        F = cp.Variable(n + 1, name="F")
-        M = cp.Variable(n + 1, name="M_o")
-        S = cp.Variable(n + 1, name="S")
-        self.mga = cp.Parameter(n + 1, name="mga")          # m (g + a_k) = 2 F_k in stick (N)
-        self.c = cp.Parameter(name="c")
-        self.mu = cp.Parameter(nonneg=True, name="mu")
-        self.q = cp.Parameter(nonneg=True, name="4/b")
-        muN = self.mu * N
-        cons = [2 * F == self.mga, M == self.c * F, S >= M, S >= -M,
-                cp.SOC(2 * muN - self.q * S, cp.vstack([2 * F, self.q * S]), axis=0)]
-        if has_rate:
-            self.Rdt = cp.Parameter(nonneg=True, name="R*dt")
-            cons += [cp.diff(N) <= self.Rdt, -cp.diff(N) <= self.Rdt]
-        if has_N0:
-            self.N0 = cp.Parameter(nonneg=True, name="N0")
-            cons.append(N[0] == self.N0)
-        w = _weights(n)
-        if kind == "mean":
-            obj = w @ N
-        elif kind == "squared":
-            obj = cp.sum(cp.multiply(w, cp.square(N)))
-        else:
-            obj = cp.max(N)
-        self.N = N
-        self.prob = cp.Problem(cp.Minimize(obj), cons)
-
-    def solve(self, p, max_iter):
-        cp = self.cp
-        sc = p["scenario"]
-        self.mga.value = p["mga"]
-        self.c.value = sc["object.com_offset"]
-        self.mu.value = sc["contact.friction"]
-        self.q.value = 4.0 / p["design"].contact.width
-        if p["rate"] is not None:
-            self.Rdt.value = p["rate"] * p["h"]
-        if p["N0"] is not None:
-            self.N0.value = p["N0"]
-        # always pass every setting: cvxpy keeps the Clarabel solver (and its settings) between solves
-        opts = dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10,
-                    max_iter=_CLARABEL_MAX_ITER if max_iter is None else int(max_iter))
-        try:
-            with warnings.catch_warnings():   # the status below says what happened, once
-                warnings.simplefilter("ignore")
-                self.prob.solve(solver=cp.CLARABEL, **opts)
-        except cp.error.SolverError as e:
-            raise SolverError(f"cvxpy/Clarabel failed: {str(e).splitlines()[0]}", status="solver_error") from None
-        st = self.prob.status
-        it = self.prob.solver_stats.num_iters if self.prob.solver_stats is not None else None
-        if st != cp.OPTIMAL or self.N.value is None:
-            what = {"infeasible": "the problem is infeasible", "user_limit": "stopped at its iteration limit",
-                    "optimal_inaccurate": "stopped with an inaccurate solution"}.get(st, f"status {st}")
-            raise SolverError(f"cvxpy/Clarabel: {what} (status {st}, {it} iterations)", status=st, iterations=it)
-        return np.maximum(np.asarray(self.N.value, dtype=float), 0.0), int(it or 0), st
-
-
 def solve_cvxpy(kind, p, max_iter=None):
+    """The second-order-cone program, built with the scenario's numbers as constants.
+
+    Built per solve on purpose: cvxpy's parametrised (DPP) form keeps a
+    parameter-to-data tensor that grows like ``n^2`` (27 GiB at 30 000
+    steps), while the constant form canonicalises in linear time and is as
+    fast at 1000 steps.
+    """
+    import cvxpy as cp
     n = p["mga"].size - 1
-    key = ("cvxpy", n, kind, p["N0"] is not None, p["rate"] is not None)
-    return _cached(key, lambda: _Cvx(n, kind, key[3], key[4])).solve(p, max_iter)
+    sc = p["scenario"]
+    c, mu, q = sc["object.com_offset"], sc["contact.friction"], 4.0 / p["design"].contact.width
+    N = cp.Variable(n + 1, nonneg=True, name="N")
+    F = cp.Variable(n + 1, name="F")
+    M = cp.Variable(n + 1, name="M_o")
+    S = cp.Variable(n + 1, name="S")
+    muN = mu * N
+    # stick: 2 F_k = m (g + a_k), M_o = c F; the parabola as the rotated cone F^2 <= (mu N)(mu N - 4|M_o|/b)
+    cons = [2 * F == p["mga"], M == c * F, S >= M, S >= -M,
+            cp.SOC(2 * muN - q * S, cp.vstack([2 * F, q * S]), axis=0)]
+    if p["rate"] is not None:
+        Rdt = p["rate"] * p["h"]
+        cons += [cp.diff(N) <= Rdt, -cp.diff(N) <= Rdt]
+    if p["N0"] is not None:
+        cons.append(N[0] == p["N0"])
+    w = _weights(n)
+    if kind == "mean":
+        obj = w @ N
+    elif kind == "squared":
+        obj = cp.sum(cp.multiply(w, cp.square(N)))
+    else:
+        obj = cp.max(N)
+    prob = cp.Problem(cp.Minimize(obj), cons)
+    opts = dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10,
+                max_iter=_CLARABEL_MAX_ITER if max_iter is None else int(max_iter))
+    try:
+        with warnings.catch_warnings():   # the status below says what happened, once
+            warnings.simplefilter("ignore")
+            prob.solve(solver=cp.CLARABEL, **opts)
+    except cp.error.SolverError as e:
+        raise SolverError(f"cvxpy/Clarabel failed: {str(e).splitlines()[0]}", status="solver_error") from None
+    st = prob.status
+    it = prob.solver_stats.num_iters if prob.solver_stats is not None else None
+    if st != cp.OPTIMAL or N.value is None:
+        what = {"infeasible": "the problem is infeasible", "user_limit": "stopped at its iteration limit",
+                "optimal_inaccurate": "stopped with an inaccurate solution"}.get(st, f"status {st}")
+        raise SolverError(f"cvxpy/Clarabel: {what} (status {st}, {it} iterations)", status=st, iterations=it)
+    return np.maximum(np.asarray(N.value, dtype=float), 0.0), int(it or 0), st
 
 
 # --------------------------------------------------------------------------

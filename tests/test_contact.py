@@ -170,27 +170,33 @@ def test_prox_step_consistent(p):
 cvxpy = pytest.importorskip("cvxpy")
 
 
-def _brute_force(p, n=4000):
+def _brute_force(p, n=32000):
     """The same convex problem solved by a conic solver, D by midpoint quadrature."""
     b, c = p["b"], p["c"]
     z = (np.arange(n) + 0.5) / n * b - b / 2 - c      # CoM coordinates
     dz = b / n
     sm, si = math.sqrt(p["m"]), math.sqrt(p["I"])
-    # one velocity scale for both components (w in m/s, om*b in m/s) keeps the variables O(1)
-    V = abs(p["w_hat"]) + b * abs(p["om_hat"])
+    # solve in M-normalised coordinates x = M^(1/2) nu / s, s = |nu_hat|_M: the quadratic term is
+    # isotropic (curvature 1 in both directions), so the solver's tolerance means the same for w and om
+    s = math.sqrt(p["m"] * p["w_hat"] ** 2 + p["I"] * p["om_hat"] ** 2)
     x = cvxpy.Variable(2)
-    nu = cvxpy.hstack([V * x[0], (V / b) * x[1]])
-    J = (0.5 * cvxpy.sum_squares(cvxpy.multiply(np.array([sm, si]), nu - np.array([p["w_hat"], p["om_hat"]])))
-         + 2 * p["h"] * p["mu"] * p["N"] / b * dz * cvxpy.sum(cvxpy.abs(nu[0] + nu[1] * z)))
-    # the objective scaled to O(1) (same minimiser) keeps the solver's absolute tolerances meaningful
-    J0 = 0.5 * (p["m"] * V ** 2 + p["I"] * (V / b) ** 2)
-    prob = cvxpy.Problem(cvxpy.Minimize(J / J0))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)   # "may be inaccurate": judged by the status below
-        prob.solve(solver="CLARABEL", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
+    x_hat = np.array([sm * p["w_hat"], si * p["om_hat"]]) / s
+    w, om = (s / sm) * x[0], (s / si) * x[1]
+    J = (0.5 * cvxpy.sum_squares(x - x_hat)
+         + 2 * p["h"] * p["mu"] * p["N"] / b * dz / s ** 2 * cvxpy.sum(cvxpy.abs(w + om * z)))
+    prob = cvxpy.Problem(cvxpy.Minimize(J))
+    # the reference solver's tolerance: as tight as Clarabel manages on this instance
+    for tol in (1e-10, 1e-9, 1e-8):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)   # "may be inaccurate": judged by the status below
+                prob.solve(solver="CLARABEL", tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol)
+            break
+        except cvxpy.error.SolverError:
+            continue
     # at a stick optimum (the kink of D) Clarabel may flag its last digits; the point is still compared
     assert prob.status in ("optimal", "optimal_inaccurate")
-    return V * float(x.value[0]), (V / b) * float(x.value[1])
+    return (s / sm) * float(x.value[0]), (s / si) * float(x.value[1])
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -204,8 +210,9 @@ def test_prox_step_agrees_with_brute_force(p):
     # the closed form is the exact minimiser: never worse than the conic solution
     assert _objective(w, om, p) <= _objective(wb, ob, p) + 1e-9 * (1e-12 + abs(_objective(wb, ob, p)))
     # and the same point (to quadrature and solver accuracy, relative to the free twist)
-    assert w == pytest.approx(wb, abs=2e-4 * abs(p["w_hat"]) + 2e-4 * p["b"] * abs(p["om_hat"]) + 1e-12)
-    assert om == pytest.approx(ob, abs=2e-4 * abs(p["om_hat"]) + 2e-4 * abs(p["w_hat"]) / p["b"] + 1e-12)
+    # (32 000 quadrature cells: the reference's own error is ~1e-6 of the free twist)
+    assert w == pytest.approx(wb, abs=5e-5 * abs(p["w_hat"]) + 5e-5 * p["b"] * abs(p["om_hat"]) + 1e-12)
+    assert om == pytest.approx(ob, abs=5e-5 * abs(p["om_hat"]) + 5e-5 * abs(p["w_hat"]) / p["b"] + 1e-12)
 
 
 def test_cubic_roots_accuracy():

@@ -60,7 +60,8 @@ def test_quick_report_writes_every_file(quick_report):
     md = (out / "report.md").read_text()
     figs = re.findall(r"\]\(figures/([\w.-]+)\.png\)", md)
     # paper Fig 4, one history per design, the limit set, offset study and mass map per design
-    assert len(figs) == 1 + 2 + 1 + 2 * 2
+    # velocity, 2 histories, limit set, 2 x (offsets, mass map), 2 bounds, estimator bias, tuning validation
+    assert len(figs) == 1 + 2 + 1 + 2 * 2 + 2 + 1 + 1
     for f in figs:
         png = (out / "figures" / f"{f}.png").read_bytes()
         assert png.startswith(PNG_MAGIC)
@@ -78,7 +79,7 @@ def test_html_is_self_contained(quick_report):
     p = _Refs()
     p.feed(page)
     imgs = [v for tag, k, v in p.refs if tag == "img"]
-    assert len(imgs) == 8
+    assert len(imgs) == 12
     for v in imgs:
         assert v.startswith("data:image/png;base64,")
         assert base64.b64decode(v.split(",", 1)[1]).startswith(PNG_MAGIC)
@@ -99,7 +100,9 @@ def test_data_json_keys_and_strictness(quick_report):
     # each design is run with each controller
     pairs = {(r["design"], r["controller"]) for r in data["runs"]}
     assert pairs == {(d, k) for d in ("paper_stationary", "paper_moving") for k in ("force", "limit_surface",
-                                                                                     "constant")}
+                                                                                     "constant", "tuned")}
+    for key in ("bounds_vs_controllers", "tuning", "linear_analysis", "estimator_study"):
+        assert key in data
     assert set(data["critical"]) == {"force", "limit_surface", "constant"}
     assert all(isinstance(f, str) and re.search(r"\d", f) for f in data["findings"])
 
@@ -132,7 +135,38 @@ def test_bounds_equal_static_bounds(quick_report):
     data = json.loads((quick_report / "data.json").read_text())
     for path in (STAT, MOVE):
         d = sg.load_design(path)
-        assert data["bounds"][d.name] == json.loads(json.dumps(static_bounds(d).summary()))
+        static = {k: v for k, v in data["bounds"][d.name].items() if k != "trajectory"}
+        assert static == json.loads(json.dumps(static_bounds(d).summary()))
+        # the trajectory bound of a design with constant acceleration is N_min everywhere (closed form)
+        tr = data["bounds"][d.name]["trajectory"]
+        assert tr["status"] == "optimal"
+        assert tr["mean_normal_force"] == pytest.approx(static_bounds(d).n_min_static, rel=1e-6)
+
+
+def test_controllers_against_bound_match_simulate(quick_report):
+    data = json.loads((quick_report / "data.json").read_text())
+    d = sg.load_design(STAT)
+    rows = {r["controller"]: r for r in data["bounds_vs_controllers"][d.name]["controllers"]}
+    s = sg.simulate(d).summary()
+    lb = data["bounds"][d.name]["trajectory"]["mean_normal_force"]
+    assert rows["force"]["mean_normal_force"] == s["mean_normal_force"]
+    assert rows["force"]["mean_ratio"] == pytest.approx(s["mean_normal_force"] / lb, rel=1e-12)
+    # the tuned run is the design with the tuned gains, simulated exactly
+    t = data["tuning"]
+    dt = d.replace({"controller.kind": "force", **{f"controller.{k}": v for k, v in t["gains"].items()}})
+    assert rows["tuned"]["mean_normal_force"] == sg.simulate(dt).summary()["mean_normal_force"]
+
+
+def test_simulated_critical_offset_beside_analytic(quick_report):
+    data = json.loads((quick_report / "data.json").read_text())
+    cf = data["critical"]["force"]
+    lo, hi = cf["bracket"]
+    assert lo <= cf["simulated"] <= hi and hi - lo <= 1.01e-6
+    # a finite run stops holding at or a little before the settled-force closed form
+    assert 0.9 * cf["analytic"] <= cf["simulated"] <= cf["analytic"] * (1 + 1e-9)
+    d = sg.load_design(STAT)
+    assert sg.simulate(d.replace({"object.com_offset": lo})).summary()["held"]
+    assert not sg.simulate(d.replace({"object.com_offset": hi})).summary()["held"]
 
 
 def test_critical_offset_matches_an_independent_closed_form(quick_report):
@@ -174,10 +208,10 @@ def test_findings_carry_the_computed_numbers(quick_report):
     d = sg.load_design(STAT)
     s = sg.simulate(d).summary()
     nmin = n_min(0.0, d.object.com_offset, d.object.mass, d.contact.friction, d.contact.width)
-    (f,) = [f for f in data["findings"] if "minimum necessary normal force" in f]
+    (f,) = [f for f in data["findings"] if "minimum necessary normal force" in f and "settles at" in f]
     assert f"{s['final_normal_force']:.6g} N" in f and f"{nmin:.6g} N" in f
     assert f"{(s['final_normal_force'] / nmin - 1) * 100:.3g}%" in f
-    (f,) = [f for f in data["findings"] if "robust in presence of mass" in f]
+    (f,) = [f for f in data["findings"] if "robust in presence of mass" in f and "any mass up to" in f]
     m_crit = data["mass_robustness"]["paper_stationary"]["critical_mass_nominal_offset"]
     assert f"{m_crit:.4g} kg" in f
 

@@ -1,0 +1,54 @@
+"""``safegrasp analyze DESIGN [--rate HZ] [--json]``: the sampled stick-mode force loop, with python-control."""
+from __future__ import annotations
+
+from .common import add_design_args, design_from_args, emit
+
+
+def add_parser(sub):
+    p = sub.add_parser("analyze", help="linear analysis of the sampled stick-mode force loop",
+                       description="Transfer function, closed-loop poles, gain/phase/modulus margins, bandwidth, "
+                                   "largest stable k_N and step response of the stick-mode loop from commanded "
+                                   "closing speed to normal force, with the zero-order hold at controller.rate, "
+                                   "actuator lag and sensor filter; and the controller rates at which the "
+                                   "design's gains are stable.")
+    add_design_args(p)
+    p.add_argument("--rate", type=float, default=None, metavar="HZ",
+                   help="analyse at this controller rate (Hz; 0: every simulation step; default controller.rate)")
+    p.set_defaults(func=run)
+    return p
+
+
+def _f(x, fmt="{:.6g}", unit=""):
+    return "-" if x is None else fmt.format(x) + unit
+
+
+def run(args):
+    from ..analysis import linear_analysis
+    d = design_from_args(args)
+    a = linear_analysis(d, rate=args.rate)
+    out = a.summary()
+    c, rt = out["continuous"], out["rates"]
+    tf = out["transfer_function"]
+    poles = ", ".join(f"{p[0]:.6g}{p[1]:+.6g}j" if p[1] else f"{p[0]:.6g}" for p in out["poles"])
+    lines = [
+        f"{d.name}: stick-mode loop, k_N = {a.k_N:g} m/(N s), sampled every {a.sample_every} step(s) "
+        f"(T_s = {a.sample_period:.6g} s, {a.rate:.6g} Hz)",
+        f"  stable              {out['stable']}",
+        f"  plant u -> N_meas   num {['%.6g' % x for x in tf['num']]} / den {['%.6g' % x for x in tf['den']]} (z)",
+        f"  closed-loop poles   {poles}  (|z| max {out['pole_radius']:.6g})",
+        f"  gain margin         {_f(out['gain_margin'])} (x k_N; {_f(out['gain_margin_db'], '{:.4g}', ' dB')})",
+        f"  phase margin        {_f(out['phase_margin'], '{:.4g}', ' deg')}",
+        f"  modulus margin      {out['modulus_margin']:.4g}",
+        f"  bandwidth           {_f(out['bandwidth'], '{:.6g}', ' rad/s')}",
+        f"  max stable k_N      {_f(out['max_stable_k_N'], '{:.6g}', ' m/(N s)')}",
+        f"  settled force N*    {out['settled_force']:.6g} N (settles to 2 % in "
+        f"{_f(out['settle_time'], '{:.4g}', ' s')})",
+        f"  continuous loop     poles {', '.join(f'{p[0]:.6g}{p[1]:+.6g}j' for p in c['poles'])}; phase margin "
+        f"{_f(c['phase_margin'], '{:.4g}', ' deg')}; max stable k_N {_f(c['max_stable_k_N'])}",
+        "  stable rates        " + ("none" if rt["min_stable_rate"] is None else
+                                     f">= {rt['min_stable_rate']:.6g} Hz on the dt grid (critical "
+                                     f"{_f(rt['critical_rate'])} Hz); with modulus margin >= {rt['margin']:g}: "
+                                     + _f(rt["min_rate_with_margin"], ">= {:.6g}", " Hz")),
+    ]
+    emit(args, out, lines)
+    return 0

@@ -1,0 +1,116 @@
+"""``safegrasp tune DESIGN [--controller force|limit_surface] [--scenarios N] [--seed S] [--rate HZ]
+[-o TUNED.toml] [--json]``: robust gains, validated in the exact simulator."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from .common import add_design_args, design_from_args, emit
+
+
+def add_parser(sub):
+    p = sub.add_parser("tune", help="tune k_N, k_mu, v robustly over [uncertainty]",
+                       description="Tune the gains (k_N, k_mu, v) of the force or limit-surface controller for "
+                                   "the least mean normal force (relative to each scenario's trajectory lower "
+                                   "bound) that ends every scenario of [uncertainty] in stick within "
+                                   "[tuning] slip_tol and rot_tol, with the sampled loop's stability margin; "
+                                   "gradient-based (CasADi + IPOPT on a smooth model), validated in the exact "
+                                   "simulator on the tuning scenarios and >= 200 random ones.")
+    add_design_args(p)
+    p.add_argument("--controller", choices=("force", "limit_surface"), default=None,
+                   help="law to tune (default: the design's controller.kind)")
+    p.add_argument("--scenarios", type=int, default=0, metavar="N",
+                   help="seeded random scenarios added to the corners and centre of [uncertainty] (default 0)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the random scenarios (default 0)")
+    p.add_argument("--rate", type=float, default=None, metavar="HZ",
+                   help="controller rate to tune for (Hz; 0: every simulation step; default controller.rate)")
+    p.add_argument("--validation", type=int, default=200, metavar="N",
+                   help="random validation scenarios in the exact simulator (at least 200; default 200)")
+    p.add_argument("-o", "--output", metavar="TUNED.toml", default=None,
+                   help="tuned design file (default: <design>_tuned.toml in the current directory)")
+    p.set_defaults(func=run)
+    return p
+
+
+def _header(r, source: str) -> str:
+    s = r.summary()
+    v, pv = s["validation"], s["paper_validation"]
+    pg = s["paper_gains"]
+    st = s["stability"]
+    rate = "every simulation step" if r.rate == 0 else f"{r.rate:g} Hz"
+
+    def val(x):
+        return (f"held {100 * x['held_fraction']:.1f} %, worst |slip| {x['worst_slip'] * 1e3:.4g} mm, worst "
+                f"|rotation| {x['worst_rotation']:.4g} rad, mean ratio {x['mean_ratio']:.4f}, "
+                f"{x['violations']} of {x['scenarios']} break a constraint")
+
+    def rates(x):
+        m = x["min_stable_rate"]
+        return "unstable at every rate" if m is None else f"stable from {m:.6g} Hz (critical {x['critical_rate']:.6g} Hz)"
+
+    g = r.gains
+    return "\n".join([
+        f"Tuned by `safegrasp tune` from {source}: controller \"{r.controller}\", rate {rate}.",
+        f"Gains: k_N = {g['k_N']:.6g} m/(N s), k_mu = {g['k_mu']:.6g}, v = {g['v']:.6g} m/s.",
+        f"Scenarios: {s['scenarios']['tuning']} for tuning (corners and centre of [uncertainty]"
+        + (f" + {r.n_random} random" if r.n_random else "") + f", seed {r.seed}); "
+        f"{v['scenarios']} for validation in the exact simulator.",
+        "Objective: mean over scenarios of time-mean N per jaw / trajectory lower bound (no-slip, nominal object "
+        "of the scenario, impulses excluded)",
+        f"  = {s['objective_ratio']:.5f} in the exact simulator ({s['model_objective_ratio']:.5f} in the model).",
+        f"Validation, tuned gains: {val(v)}.",
+        f"Validation, paper's gains (k_N = {pg['k_N']:g}, k_mu = {pg['k_mu']:g}, v = {pg['v']:g}): {val(pv)}.",
+        f"Stick loop (modulus margin >= {s['constraints']['stability_margin']:g}): tuned {rates(st['tuned'])}; "
+        f"paper's {rates(st['paper'])}.",
+        f"Status: {s['status']}" + (f" after {len(r.rounds)} tightening round(s)" if r.rounds else "")
+        + f"; solve time {s['solve_time']:.1f} s.",
+    ])
+
+
+def run(args):
+    from ..errors import SolverError
+    from ..io import atomic_write_text
+    from ..progress import Progress
+    from ..tuning import tune, expected_steps
+    d = design_from_args(args)
+    n_starts = 3
+    with Progress(expected_steps(n_starts), f"tune {d.name}") as prog:
+        r = tune(d, controller=args.controller, scenarios=args.scenarios, seed=args.seed, rate=args.rate,
+                 validation_scenarios=args.validation, n_starts=n_starts, progress=prog)
+    s = r.summary()
+    if r.status not in ("solved", "solved_after_tightening"):
+        v = s["validation"]
+        raise SolverError(f"tuning {r.status}: gains k_N = {r.gains['k_N']:.4g}, k_mu = {r.gains['k_mu']:.4g}, "
+                          f"v = {r.gains['v']:.4g} break a constraint in {v['violations']} of {v['scenarios']} "
+                          f"exact validation scenarios (held {100 * v['held_fraction']:.1f} %, worst |slip| "
+                          f"{v['worst_slip'] * 1e3:.3g} mm, worst |rotation| {v['worst_rotation']:.3g} rad); "
+                          "no design written", status=r.status, result=r)
+    out = Path(args.output) if args.output else Path(f"{d.name}_tuned.toml")
+    source = d.source or d.name
+    atomic_write_text(out, r.design.to_toml(_header(r, source)))
+    s["output"] = str(out)
+    g, v, pv = r.gains, s["validation"], s["paper_validation"]
+    st = s["stability"]
+    lines = [
+        f"{d.name}: tuned the \"{r.controller}\" controller at "
+        + ("every simulation step" if r.rate == 0 else f"{r.rate:g} Hz") + f" ({s['status']})",
+        f"  gains               k_N = {g['k_N']:.6g} m/(N s), k_mu = {g['k_mu']:.6g}, v = {g['v']:.6g} m/s",
+        f"  objective ratio     {s['objective_ratio']:.5f} (exact, {s['scenarios']['tuning']} tuning scenarios; "
+        f"model {s['model_objective_ratio']:.5f})",
+        f"  {'':20s}{'held':>8s} {'worst slip':>12s} {'worst rot':>11s} {'mean ratio':>11s} {'violations':>11s}",
+    ]
+    for name, x in (("tuned", v), ("paper's gains", pv)):
+        lines.append(f"  {name:20s}{100 * x['held_fraction']:7.1f}% {x['worst_slip'] * 1e3:9.4g} mm "
+                     f"{x['worst_rotation']:7.4g} rad {x['mean_ratio']:11.5f} {x['violations']:6d}/{x['scenarios']}")
+    for name in ("tuned", "paper"):
+        x = st[name]
+        m = x["min_stable_rate"]
+        lines.append(f"  stable rates ({name:5s}) " + ("none" if m is None else
+                     f">= {m:.6g} Hz (critical {x['critical_rate']:.6g} Hz; with margin "
+                     + ("-" if x["min_rate_with_margin"] is None else f">= {x['min_rate_with_margin']:.6g} Hz")
+                     + ")"))
+    if r.rounds:
+        lines.append(f"  tightening rounds   {len(r.rounds)} (validation broke a constraint; the model's "
+                     "tolerances were tightened and the worst scenarios added)")
+    lines += [f"  solve time          {s['solve_time']:.1f} s", f"  wrote               {out}"]
+    emit(args, s, lines)
+    return 0
