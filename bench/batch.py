@@ -23,26 +23,15 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
-import time
 from pathlib import Path
 
 import numpy as np
 
 import safegrasp as sg
+from timing import timed
 from safegrasp.contact import n_min
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def median_time(fn, repeat):
-    fn()  # compile / load caches / start threads
-    ts = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts), min(ts), max(ts)
 
 
 def main():
@@ -82,7 +71,8 @@ def main():
     print(f"{os.cpu_count()} cores; medians of --repeat runs after one warm-up")
     print(f"{'case':<52} {'median':>9} {'min':>9} {'max':>9} {'goal':>7}")
     for name, fn, goal, rep in rows:
-        med, lo, hi = median_time(fn, rep)
+        tm = timed(fn, rep)
+        med, lo, hi = tm.median, tm.min, tm.max
         g = f"{goal:g} s" if goal else ""
         ok = "" if goal is None else ("  ok" if med <= goal else "  OVER GOAL")
         print(f"{name:<52} {med:8.3f}s {lo:8.3f}s {hi:8.3f}s {g:>7}{ok}")

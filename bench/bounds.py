@@ -14,27 +14,14 @@ Run: ``python bench/bounds.py [--repeat 7] [--repeat-optimize 3]``.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 from pathlib import Path
 
 import safegrasp as sg
+from timing import timed
 from safegrasp.optimize import optimize_grasp
 from safegrasp.trajectory import least_envelope, no_slip_bound, objective_value
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def timed(fn, repeat):
-    t0 = time.perf_counter()
-    out = fn()
-    cold = time.perf_counter() - t0
-    ts = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-    return out, cold, statistics.median(ts), min(ts), max(ts)
 
 
 def main():
@@ -52,7 +39,8 @@ def main():
     print(f"{'case':<34} {'cold':>9} {'median':>9} {'min':>9} {'max':>9} {'goal':>7}")
     res = {}
     for name, fn, rep, goal in rows:
-        out, cold, med, lo, hi = timed(fn, rep)
+        tm = timed(fn, rep)
+        out, cold, med, lo, hi = tm.out, tm.cold, tm.median, tm.min, tm.max
         res[name] = out
         ok = "ok" if med <= goal else "OVER GOAL"
         print(f"{name:<34} {cold:8.3f}s {med:8.3f}s {lo:8.3f}s {hi:8.3f}s {goal:6.0f}s  {ok}  ({rep} warm runs)")

@@ -11,24 +11,13 @@ Run: ``python bench/simulate.py [--repeat 30]``.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 from pathlib import Path
 
 import safegrasp as sg
+from timing import timed
 from safegrasp.contact import n_min
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def median_time(fn, repeat):
-    fn()  # compile / warm caches
-    ts = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts), min(ts), max(ts)
 
 
 def main():
@@ -52,7 +41,8 @@ def main():
                lambda: stepping.run(P, Q, *seg, stepping.NO_SCHEDULE, True, H, S), None)
     print(f"{'case':<48} {'median':>10} {'min':>10} {'max':>10} {'goal':>8}")
     for name, fn, goal in rows:
-        med, lo, hi = median_time(fn, a.repeat)
+        tm = timed(fn, a.repeat)
+        med, lo, hi = tm.median, tm.min, tm.max
         g = f"{goal * 1e3:.0f} ms" if goal else ""
         ok = "" if goal is None else ("  ok" if med <= goal else "  OVER GOAL")
         print(f"{name:<48} {med * 1e3:8.3f}ms {lo * 1e3:8.3f}ms {hi * 1e3:8.3f}ms {g:>8}{ok}")

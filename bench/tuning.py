@@ -16,7 +16,6 @@ Run: ``python bench/tuning.py [--repeat 3] [--controller force]``.
 from __future__ import annotations
 
 import argparse
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -24,20 +23,11 @@ import time
 from pathlib import Path
 
 import safegrasp as sg
+from timing import timed
 from safegrasp import tuning_validation as tv
 from safegrasp.tuning import tune
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def timed(fn, repeat):
-    out = fn()   # warm-up (compilation), not counted
-    ts = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts), min(ts), max(ts), out
 
 
 def main():
@@ -48,11 +38,13 @@ def main():
     a = ap.parse_args()
     d = sg.load_design(ROOT / "designs" / "paper_moving.toml")
 
-    med, lo, hi, r = timed(lambda: tune(d, controller=a.controller), a.repeat)
+    tm = timed(lambda: tune(d, controller=a.controller), a.repeat)
+    med, lo, hi, r = tm.median, tm.min, tm.max, tm.out
     val = tv.validation_scenarios(d, 200, seed=1)
     lb, _ = tv.lower_bounds(d, val)
-    vmed, vlo, vhi, v = timed(lambda: tv.validate(r.design, r.gains, val, lb, d.tuning.slip_tol, d.tuning.rot_tol),
-                              max(a.repeat, 5))
+    vt = timed(lambda: tv.validate(r.design, r.gains, val, lb, d.tuning.slip_tol, d.tuning.rot_tol),
+               max(a.repeat, 5))
+    vmed, vlo, vhi, v = vt.median, vt.min, vt.max, vt.out
     print(f"{'case':<58} {'median':>9} {'min':>9} {'max':>9} {'goal':>7}")
     for name, (m, l, h), goal in (
             (f"tune paper_moving, 9 scenarios, {a.controller} ({a.repeat} runs)", (med, lo, hi), 180.0),

@@ -73,6 +73,8 @@ def _run_serial(P, Q, seg_t, seg_v, seg_a, seg_n, S):
         stepping.run(P[i], Q[i], seg_t[i, :L], seg_v[i, :L], seg_a[i, :L], none, False, H, S[i])
 
 
+# the same loop again: parallel=True is a compile-time flag, and one function compiled both ways would
+# share one entry of numba's on-disk cache
 @njit(cache=True, nogil=True, parallel=True)
 def _run_parallel(P, Q, seg_t, seg_v, seg_a, seg_n, S):
     H = np.empty((_NH, 0))

@@ -470,7 +470,8 @@ def validation_distributions(title, sets, slip_tol) -> Figure:
     for key, (slip, ratio, held) in sets.items():
         st = CONTROLLER_STYLE[key]
         lab = "tuned gains" if key == "tuned" else "paper gains"
-        for ax, y in ((ax1, np.abs(np.asarray(slip)) * 1e3), (ax2, np.asarray(ratio))):
+        # |slip| on a log axis, floored at 1 nm so that a scenario that never slipped still shows
+        for ax, y in ((ax1, np.maximum(np.abs(np.asarray(slip)) * 1e3, 1e-6)), (ax2, np.asarray(ratio))):
             o = np.argsort(y)
             q = (np.arange(y.size) + 1) / y.size * 100
             ax.plot(y[o], q, color=st["color"], ls=st["ls"], label=lab)
@@ -478,8 +479,8 @@ def validation_distributions(title, sets, slip_tol) -> Figure:
             if bad.any():
                 ax.plot(y[o][bad], q[bad], ls="none", marker=st["marker"], mfc="none", mec=st["color"], ms=4)
     ax1.axvline(slip_tol * 1e3, color="black", lw=0.9, ls=":", label="slip_tol")
-    ax1.set_xscale("symlog", linthresh=1e-3)
-    ax1.set_xlabel("|final slip| (mm)")
+    ax1.set_xscale("log")
+    ax1.set_xlabel("|final slip| (mm, log)")
     ax1.set_ylabel("scenarios (%)")
     ax1.set_title("final slip")
     ax1.legend(frameon=False, loc="lower right")

@@ -20,13 +20,19 @@ that two sections may fill different keys of one dict, e.g.
 ``critical.<kind>.analytic`` and ``critical.<kind>.simulated``; a clash of
 two leaves is an error) and its findings.  Insert it into :data:`SECTIONS`
 (or pass ``sections=``); section numbers follow the order.  The findings
-section must stay last: it lists the findings of all earlier sections.
+section must stay last: it lists the findings of all earlier sections.  A
+builder with the attribute ``deferred = True`` is evaluated after the others
+(it waits for a background job of :data:`PREFETCH`, so the other sections
+overlap that job) but shown in its place.
 """
 from __future__ import annotations
 
+import multiprocessing
 import os
 import re
 import time
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable
@@ -41,7 +47,7 @@ from .progress import Progress
 from .report_blocks import FigureRef, Finding, Section, Text, render_html, render_markdown
 from .report_bounds import section_bounds
 from .report_robustness import section_com_offset
-from .report_tuning import section_tuning
+from .report_tuning import prefetch as _prefetch_tuning, section_tuning
 from .report_sections import section_designs, section_findings, section_limit_set, section_reproduction
 from .simulate import SimulationResult, simulate
 
@@ -57,6 +63,25 @@ SECTIONS: list[Callable[["ReportContext"], Section]] = [
     section_tuning,
     section_findings,
 ]
+
+
+#: Long jobs started in a background process before the sections run.
+PREFETCH: list[Callable[["ReportContext"], None]] = [_prefetch_tuning]
+
+
+@contextmanager
+def _background(enabled: bool):
+    """One worker process (spawned: no forked numba/CasADi state) for :data:`PREFETCH` jobs."""
+    if not enabled:
+        yield None
+        return
+    ex = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+    try:
+        yield ex
+    except BaseException:
+        ex.shutdown(wait=False, cancel_futures=True)
+        raise
+    ex.shutdown(wait=True, cancel_futures=True)
 
 
 class ReportContext:
@@ -88,6 +113,10 @@ class ReportContext:
         self.figures: dict[str, RenderedFigure] = {}
         self.results: dict[str, SimulationResult] = {}
         self._cache: dict = {}
+        #: A one-process pool for long jobs started early (:data:`PREFETCH`), or None.
+        self.executor = None
+        #: Futures of those jobs by name.
+        self.background: dict = {}
 
     def simulate(self, design: Design) -> SimulationResult:
         """:func:`safegrasp.simulate`, cached by the design's values (runs are deterministic)."""
@@ -197,7 +226,7 @@ def _load(designs: Iterable) -> list[Design]:
 
 
 def build_report(design_paths_or_designs, out_dir, quick: bool = False, progress: bool = True,
-                 sections: list | None = None) -> ReportResult:
+                 sections: list | None = None, background: bool = True) -> ReportResult:
     """Build the comparison report of one or more designs.
 
     Parameters
@@ -213,6 +242,9 @@ def build_report(design_paths_or_designs, out_dir, quick: bool = False, progress
         Show a progress bar on stderr (only when it is a terminal).
     sections : list of callables, optional
         Section builders (default :data:`SECTIONS`).
+    background : bool
+        Run the long jobs of :data:`PREFETCH` (the tuning) in a worker
+        process alongside the sections (default); ``False`` runs them inline.
 
     Returns
     -------
@@ -230,17 +262,31 @@ def build_report(design_paths_or_designs, out_dir, quick: bool = False, progress
     secs = list(SECTIONS if sections is None else sections)
     built: list[Section] = []
     timing: dict[str, float] = {}
-    with Progress(len(secs), "report", enabled=None if progress else False) as p:
+    with Progress(len(secs), "report", enabled=None if progress else False) as p, \
+            _background(background and sections is None) as ex:
         ctx = ReportContext(designs, quick, p)
-        for build in secs:
+        ctx.executor = ex
+        for job in PREFETCH:
+            job(ctx)
+        # evaluation order: deferred sections (they wait for background jobs) after the others, the last
+        # section (findings) at the end; the report shows them in the order given
+        last = secs[-1:] if secs and secs[-1] is section_findings else []
+        body = [b for b in secs if b not in last]
+        order = [b for b in body if not getattr(b, "deferred", False)] \
+            + [b for b in body if getattr(b, "deferred", False)] + last
+        done: dict = {}
+        for build in order:
             ts = time.perf_counter()
             p.update(0, note=(build.__doc__ or build.__name__).strip().splitlines()[0][:60])
+            if build in last:   # findings in the order the sections are shown
+                ctx.findings = [f for b in body for f in done[b].findings]
             s = build(ctx)
             _merge(ctx.data, s.data)
             ctx.findings += s.findings
-            built.append(s)
+            done[build] = s
             timing[s.key] = time.perf_counter() - ts
             p.update(1, note=f"{s.title} done")
+        built = [done[b] for b in secs]
         p.update(0, note="writing")
         names = ", ".join(d.name for d in designs)
         title = f"safegrasp report: {names}"

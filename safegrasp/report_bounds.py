@@ -46,11 +46,12 @@ def _slip_allowed(ctx, d):
     K = 4 if ctx.quick else 10
     # the optimum has no controller: drop the rate so the coarser grid stays a valid design
     dd = d.replace({"sim.dt": max(dt, d.sim.dt), "controller.rate": 0.0})
-    try:
-        return ctx.memo(f"optimize:{d.name}", lambda: optimize_grasp(dd, d.tuning.slip_tol, d.tuning.rot_tol,
-                                                                     taxels=K))
-    except SolverError as e:
-        return e
+    def run():
+        try:
+            return optimize_grasp(dd, d.tuning.slip_tol, d.tuning.rot_tol, taxels=K)
+        except SolverError as e:   # a result too: the section says why (status), once
+            return e
+    return ctx.memo(f"optimize:{d.name}", run)
 
 
 def section_bounds(ctx) -> Section:
@@ -66,8 +67,12 @@ def section_bounds(ctx) -> Section:
         "complementarity constraints driven to the exact limit, IPOPT), and replayed in the exact simulator. "
         "Each controller's mean and peak force are given as ratios to the no-slip bound's mean.")]
     data, findings, rows_all = {}, [], []
+    # every bound first: they overlap the tuning running in the background, which the rows below need
     for d in ctx.designs:
         ctx.status(f"bounds: {d.name}")
+        lower_bound(ctx, d)
+        _slip_allowed(ctx, d)
+    for d in ctx.designs:
         blocks.append(Heading(d.name))
         lb = lower_bound(ctx, d)
         sa = _slip_allowed(ctx, d)
@@ -119,6 +124,9 @@ def section_bounds(ctx) -> Section:
                    findings=findings)
 
 
+section_bounds.deferred = True   # it waits for the background tuning (the tuned law's row)
+
+
 def _findings(d, LB, rows, sa):
     out = []
     by = {r["controller"]: r for r in rows}
@@ -129,6 +137,13 @@ def _findings(d, LB, rows, sa):
             f"`{d.name}`: the least mean force of the controllers that hold is the {_LABEL[best['controller']]}'s, "
             f"{fmt(best['mean_normal_force'], 'N', 4)}, {fmt((best['mean_ratio'] - 1) * 100, '%', 3)} above the "
             f"no-slip lower bound {fmt(LB, 'N', 5)}."))
+    t = by.get("tuned")
+    if t is not None and f"{t['peak_ratio']:.3g}" != f"{t['mean_ratio']:.3g}":
+        out.append(Finding(
+            f"`{d.name}`: the tuned law's mean force is {fmt(t['mean_ratio'], '', 4)} times the no-slip bound but "
+            f"its peak is {fmt(t['peak_ratio'], '', 3)} times ({fmt(t['peak_normal_force'], 'N', 4)}): tuned for "
+            "the mean force, its `k_mu > 1` makes the jaws close exponentially while the object slides; the tuner "
+            "does not yet constrain the peak, which a delicate object needs."))
     f = by.get("force")
     if f is not None:
         out.append(Finding(

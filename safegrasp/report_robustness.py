@@ -108,7 +108,8 @@ def section_robustness(ctx, analytic: dict | None = None) -> Section:
             "below `N_min(c)`, so the object first slides rotationally, where `|F| < mu*N`. The running maximum "
             "of `|F|/N` then underestimates `mu`, which makes the paper law ask for more force (safe, but not "
             "minimal); the limit-surface estimate `(2|M_o| + sqrt(4*M_o^2 + b^2*F^2))/(b*N)` is exact in any "
-            "slip mode."))
+            "slip mode. Right: the share of the run in rotational slip; where it is 100 % the design's law does "
+            "not hold the object at that offset and it keeps sliding rotationally to the end."))
         fig = figures.estimator_bias(f"{d0.name}, N(0) = N_min(c = 0)", offsets, bias, share, st.estimators)
         blocks.append(ctx.figure(fig, "estimator_bias", "Final friction estimate minus mu, and the share of "
                                                          "the run in rotational slip, against the CoM offset."))

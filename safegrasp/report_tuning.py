@@ -11,13 +11,15 @@ and the controller rates at which each set of gains is stable.
 """
 from __future__ import annotations
 
+from concurrent.futures.process import BrokenProcessPool
+
 from . import figures
 from .analysis import linear_analysis, rate_stability
 from .controllers import PAPER_GAINS
 from .report_blocks import Finding, Heading, Note, Section, Table, Text, fmt
 from .tuning import tune
 
-__all__ = ["section_tuning", "tuning_design", "tuned"]
+__all__ = ["section_tuning", "tuning_design", "tuned", "prefetch"]
 
 #: Quick mode: one start and a short continuation (tests); the full report uses tune()'s defaults.
 QUICK = dict(n_starts=1, eps_schedule=(1e-2, 1e-3), max_iter=20, refine_iter=10)
@@ -30,6 +32,22 @@ def tuning_design(designs):
     return (moving or fb or [None])[0]
 
 
+def _tune_job(design, quick: bool):
+    """The report's tuning run (module level, so that a worker process can run it)."""
+    return tune(design, controller="force", scenarios=0, seed=0, **(QUICK if quick else {}))
+
+
+def prefetch(ctx) -> None:
+    """Start the tuning in the report's background process, if it has one.
+
+    Tuning is one long single-threaded IPOPT run; started first, it overlaps
+    the other sections on the second core instead of adding to them.
+    """
+    d = tuning_design(ctx.designs)
+    if d is not None and ctx.executor is not None:
+        ctx.background["tuning"] = ctx.executor.submit(_tune_job, d, ctx.quick)
+
+
 def tuned(ctx):
     """The report's tuning result (memoised): ``None`` if no design has a feedback controller."""
     d = tuning_design(ctx.designs)
@@ -37,8 +55,15 @@ def tuned(ctx):
         return None
 
     def run():
+        fut = ctx.background.pop("tuning", None)
+        if fut is not None:
+            ctx.status(f"waiting for the tuning of the force law on {d.name} (background process)")
+            try:
+                return fut.result()
+            except BrokenProcessPool:   # the worker died (e.g. killed): tune here instead
+                pass
         ctx.status(f"tuning the force law on {d.name} (IPOPT on the CasADi closed loop)")
-        return tune(d, controller="force", scenarios=0, seed=0, **(QUICK if ctx.quick else {}))
+        return _tune_job(d, ctx.quick)
     return ctx.memo("tuning", run)
 
 
@@ -144,3 +169,6 @@ def section_tuning(ctx) -> Section:
     return Section("tuning", "Tuning and linear analysis", blocks,
                    data={"tuning": {"design": d.name, **s}, "linear_analysis": an_data,
                          "stability": st}, findings=findings)
+
+
+section_tuning.deferred = True   # it waits for the background tuning

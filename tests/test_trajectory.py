@@ -153,8 +153,9 @@ def test_infeasible_squeeze_names_the_binding_constraint():
     assert e.value.status == "infeasible" and "t = 0 s" in str(e.value)
 
 
-def test_solvers_detect_infeasibility_themselves():
-    """Without the closed-form pre-check, Clarabel itself reports the infeasible squeeze."""
+@pytest.mark.parametrize("solver", ["cvxpy", "casadi"])
+def test_solvers_detect_infeasibility_themselves(solver):
+    """Without the closed-form pre-check, Clarabel and IPOPT themselves report the infeasible squeeze."""
     from safegrasp import trajectory_solvers as ts
     from safegrasp.trajectory import _scenario
     d = lift(actuator__initial_normal_force=18.0, actuator__max_speed=0.001, controller__v=0.001)
@@ -163,8 +164,11 @@ def test_solvers_detect_infeasibility_themselves():
     p = {"mga": info["mga"], "dV": info["dV"], "a0": info["a0"], "r": r, "rate": 1e4 * 0.001, "N0": 18.0,
          "h": d.sim.dt, "scenario": sc, "design": d}
     with pytest.raises(SolverError) as e:
-        ts.solve_cvxpy("mean", p)
-    assert "infeasible" in e.value.status
+        (ts.solve_cvxpy if solver == "cvxpy" else ts.solve_casadi)("mean", p)
+    if solver == "cvxpy":
+        assert "infeasible" in e.value.status
+    else:
+        assert e.value.status != "Solve_Succeeded" and e.value.iterations is not None
 
 
 def test_velocity_step_is_an_impulse():
@@ -218,15 +222,3 @@ def test_cli_infeasible_exit_3_one_line():
     assert p.returncode == 3 and len(p.stderr.strip().splitlines()) == 1 and "impulse" in p.stderr
 
 
-def test_casadi_detects_infeasibility_itself():
-    """Without the closed-form pre-check, IPOPT reports the infeasible squeeze as a SolverError."""
-    from safegrasp import trajectory_solvers as ts
-    from safegrasp.trajectory import _scenario
-    d = lift(actuator__initial_normal_force=18.0, actuator__max_speed=0.001, controller__v=0.001)
-    sc = _scenario(d, True)
-    t, r, info = requirement(d, sc)
-    p = {"mga": info["mga"], "dV": info["dV"], "a0": info["a0"], "r": r, "rate": 1e4 * 0.001, "N0": 18.0,
-         "h": d.sim.dt, "scenario": sc, "design": d}
-    with pytest.raises(SolverError) as e:
-        ts.solve_casadi("mean", p)
-    assert e.value.status != "Solve_Succeeded" and e.value.iterations is not None

@@ -1,0 +1,32 @@
+"""Shared timing for the bench scripts: median of repeated runs, the cold first run apart."""
+from __future__ import annotations
+
+import statistics
+import time
+from dataclasses import dataclass
+from typing import Any, Callable
+
+__all__ = ["Timing", "timed"]
+
+
+@dataclass
+class Timing:
+    """Wall times (s): ``cold`` is the first run (compilation, caches); the rest are warm."""
+    cold: float
+    median: float
+    min: float
+    max: float
+    out: Any
+
+
+def timed(fn: Callable[[], Any], repeat: int) -> Timing:
+    """Run ``fn`` once cold, then ``repeat`` times warm; ``out`` is the last result."""
+    t0 = time.perf_counter()
+    out = fn()
+    cold = time.perf_counter() - t0
+    ts = []
+    for _ in range(max(1, repeat)):
+        t0 = time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t0)
+    return Timing(cold, statistics.median(ts), min(ts), max(ts), out)
