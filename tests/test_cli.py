@@ -56,3 +56,11 @@ def test_python_m_and_version():
     assert p.returncode == 0 and sg.__version__ in p.stdout
     p = run_cli("frobnicate")
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
+
+
+def test_ci_runs_the_readme_test_command():
+    """`.ci/run` installs and tests exactly as the README's quick start says."""
+    from conftest import ROOT
+    ci = (ROOT / ".ci" / "run").read_text().strip().splitlines()[-1]
+    readme = (ROOT / "README.md").read_text()
+    assert ci.startswith("python3 -m venv .venv && ") and ci in readme
