@@ -43,6 +43,7 @@ import control as ct
 import numpy as np
 
 from .controllers import settled_force
+from .io import finite_or_none
 from .design import Design
 from .loop_margins import (bandwidth, freq_grid, freqresp, is_stable, margins, max_stable_gain, modulus_margin,
                            tf_coeffs)
@@ -179,10 +180,6 @@ def max_k_N(design: Design, margin: float, rate: float | None = None, stiffness:
 # the analysis
 # --------------------------------------------------------------------------
 
-def _none(x):
-    return None if x is None or not math.isfinite(x) else float(x)
-
-
 @dataclass
 class LoopAnalysis:
     """Linear analysis of the stick-mode force loop at one controller rate.
@@ -267,12 +264,12 @@ class LoopAnalysis:
             "controller_rate": float(self.design.controller.rate),
             "sample_period": float(Ts),
             "sample_every": int(self.sample_every),
-            "max_stable_k_N": _none(self.max_stable_k_N),
+            "max_stable_k_N": finite_or_none(self.max_stable_k_N),
             "poles": [[float(p.real), float(p.imag)] for p in self.poles],
             "pole_radius": float(np.max(np.abs(self.poles))) if self.poles.size else 0.0,
-            "poles_s": [[_none(float(p.real)), _none(float(p.imag))] for p in ps],
-            "gain_margin": _none(self.gain_margin),
-            "gain_margin_db": _none(20.0 * math.log10(self.gain_margin)) if self.gain_margin > 0 else None,
+            "poles_s": [[finite_or_none(float(p.real)), finite_or_none(float(p.imag))] for p in ps],
+            "gain_margin": finite_or_none(self.gain_margin),
+            "gain_margin_db": finite_or_none(20.0 * math.log10(self.gain_margin)) if self.gain_margin > 0 else None,
             "phase_margin": self.phase_margin,
             "modulus_margin": float(self.modulus_margin),
             "crossover": self.crossover,
@@ -335,7 +332,7 @@ def _continuous_figures(design: Design, k_N: float) -> dict:
     w = freq_grid(G, k_N)
     poles = ct.poles(T)
     return {"poles": [[float(p.real), float(p.imag)] for p in poles],
-            "stable": bool(np.all(poles.real < 0)), "max_stable_k_N": _none(Kmax), "gain_margin": _none(gm),
+            "stable": bool(np.all(poles.real < 0)), "max_stable_k_N": finite_or_none(Kmax), "gain_margin": finite_or_none(gm),
             "phase_margin": pm, "modulus_margin": float(sm), "crossover": wgc, "bandwidth": bandwidth(T, w)}
 
 

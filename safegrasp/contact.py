@@ -100,13 +100,6 @@ def _mu_from_wrench(F, Mo, N, b):
 
 
 @njit(**_JIT)
-def _n_min(a, c, m, mu, b, g):
-    F = 0.5 * m * (g + a)
-    q = 2.0 * c / b
-    return abs(F) / mu * (abs(q) + math.sqrt(1.0 + q * q))
-
-
-@njit(**_JIT)
 def _dissipation_integral(w, om, a1, a2):
     """integral_{a1}^{a2} |w + om*z| dz (m^2/s)."""
     if om == 0.0:
@@ -256,6 +249,18 @@ def _friction_arr(w, om, N, mu, b, c, F, T):
 
 
 @njit(**_JIT)
+def _map4(kernel, x0, x1, x2, x3, out):
+    for i in range(out.size):
+        out[i] = kernel(x0[i], x1[i], x2[i], x3[i])
+
+
+@njit(**_JIT)
+def _in_limit_set_arr(F, Mo, N, mu, b, rtol, out):
+    for i in range(out.size):
+        out[i] = _in_limit_set(F[i], Mo[i], N[i], mu[i], b[i], rtol[i])
+
+
+@njit(**_JIT)
 def _prox_arr(w_hat, om_hat, N, m, I, mu, b, c, h, tol, out, mode):
     for i in range(w_hat.size):
         r = prox_step(w_hat[i], om_hat[i], N[i], m[i], I[i], mu[i], b[i], c[i], h[i], tol[i])
@@ -315,12 +320,10 @@ def limit_moment(F, N, mu, b):
 
     ``(mu*N*b/4)*(1 - (F/(mu*N))**2)``; negative when ``|F| > mu*N``.
     """
-    F, N, mu, b = (np.asarray(x, dtype=float) for x in (F, N, mu, b))
-    muN = mu * N
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out = 0.25 * muN * b * (1.0 - (F / muN) ** 2)
-    out = np.where(muN > 0, out, np.where(F == 0, 0.0, -np.inf))
-    return out.item() if out.shape == () else out
+    shape, arrs = _bcast(F, N, mu, b)
+    out = np.empty_like(arrs[0])
+    _map4(_limit_moment, *arrs, out)
+    return _ret(shape, out)
 
 
 def in_limit_set(F, M_o, N, mu, b, rtol=0.0):
@@ -329,11 +332,10 @@ def in_limit_set(F, M_o, N, mu, b, rtol=0.0):
     ``rtol`` widens the set by ``rtol*mu*N`` in ``F`` and ``rtol*mu*N*b`` in
     ``M_o`` (for checking computed wrenches against round-off).
     """
-    lim = limit_moment(F, N, mu, b)
-    muN = np.asarray(mu, dtype=float) * np.asarray(N, dtype=float)
-    slack = rtol * np.abs(muN)
-    out = (np.abs(F) <= muN + slack) & (np.abs(M_o) <= lim + slack * np.asarray(b, dtype=float))
-    return bool(out) if np.ndim(out) == 0 else out
+    shape, arrs = _bcast(F, M_o, N, mu, b, rtol)
+    out = np.empty(arrs[0].size, dtype=np.bool_)
+    _in_limit_set_arr(*arrs, out)
+    return _ret(shape, out)
 
 
 def n_min(a, c, m, mu, b, g=9.81):
@@ -356,9 +358,10 @@ def n_req(F, M_o, mu, b):
     ``N_req = (2|M_o| + sqrt(4*M_o^2 + b^2*F^2)) / (mu*b)``;
     ``N_req(F, c*F) = N_min``.
     """
-    F, M_o, mu, b = (np.asarray(x, dtype=float) for x in (F, M_o, mu, b))
-    out = (2.0 * np.abs(M_o) + np.sqrt(4.0 * M_o ** 2 + b ** 2 * F ** 2)) / (mu * b)
-    return out.item() if out.shape == () else out
+    shape, arrs = _bcast(F, M_o, mu, b)
+    out = np.empty_like(arrs[0])
+    _map4(_n_req, *arrs, out)
+    return _ret(shape, out)
 
 
 def mu_from_wrench(F, M_o, N, b):
@@ -367,11 +370,10 @@ def mu_from_wrench(F, M_o, N, b):
     Exact in any slip mode (the wrench is then on the boundary of the limit
     set); in stick it is the least coefficient that would hold, ``<= mu``.
     """
-    F, M_o, N, b = (np.asarray(x, dtype=float) for x in (F, M_o, N, b))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out = (2.0 * np.abs(M_o) + np.sqrt(4.0 * M_o ** 2 + b ** 2 * F ** 2)) / (b * N)
-    out = np.where(N > 0, out, 0.0)
-    return out.item() if out.shape == () else out
+    shape, arrs = _bcast(F, M_o, N, b)
+    out = np.empty_like(arrs[0])
+    _map4(_mu_from_wrench, *arrs, out)
+    return _ret(shape, out)
 
 
 def grip_margin(N, F, M_o, mu, b):

@@ -144,10 +144,5 @@ def stick_pole(k, k_N, rate=0.0, dt=None):
     return -k * k_N
 
 
-def _codes(design):
-    """Integer codes of the design's controller and estimator (for the kernel)."""
-    return CONTROLLERS.index(design.controller.kind), ESTIMATORS.index(design.estimator.kind)
-
-
 # numba caches per file; compiled callers embed code from other modules
 jitcache.refresh(__name__)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -19,7 +20,7 @@ from typing import Iterator, Mapping, Sequence
 import numpy as np
 
 __all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_json", "write_csv", "read_csv",
-           "atomic_directory"]
+           "atomic_directory", "jsonable", "finite_or_none"]
 
 
 def _umask() -> int:
@@ -126,3 +127,23 @@ def atomic_directory(target: str | Path) -> Iterator[Path]:
     os.replace(tmp, t)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def finite_or_none(x):
+    """``float(x)``, or None for None, NaN and inf (strict JSON has no non-finite numbers)."""
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def jsonable(obj):
+    """Recursively make ``obj`` strict-JSON: numpy scalars and arrays to Python, inf/nan to None."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj

@@ -22,12 +22,10 @@ import control as ct
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
+from .io import finite_or_none
+
 __all__ = ["max_stable_gain", "modulus_margin", "margins", "bandwidth", "freq_grid", "freqresp", "is_stable",
            "tf_coeffs"]
-
-
-def _none(x):
-    return None if x is None or not math.isfinite(x) else float(x)
 
 
 def tf_coeffs(G):
@@ -166,4 +164,4 @@ def margins(G, k_N):
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         _, pm, _, _, wgc, _ = ct.stability_margins(L)
-    return gm, _none(float(pm)), modulus_margin(G, k_N), _none(float(wgc)), Kmax
+    return gm, finite_or_none(float(pm)), modulus_margin(G, k_N), finite_or_none(float(wgc)), Kmax

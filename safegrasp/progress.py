@@ -53,10 +53,6 @@ class Progress:
             self.note = note
         self._draw()
 
-    def set_label(self, label: str):
-        self.label = label
-        self._draw(force=True)
-
     def _draw(self, force: bool = False):
         if not self.enabled:
             return

@@ -28,7 +28,6 @@ overlap that job) but shown in its place.
 from __future__ import annotations
 
 import multiprocessing
-import os
 import re
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -38,11 +37,10 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from . import __version__
-from .cli.common import jsonable
 from .design import Design, load_design
 from .errors import DesignError
 from .figures import RenderedFigure, render
-from .io import atomic_directory, atomic_write_bytes, atomic_write_json, atomic_write_text
+from .io import atomic_directory, atomic_write_bytes, atomic_write_json, atomic_write_text, jsonable
 from .progress import Progress
 from .report_blocks import FigureRef, Finding, Section, Text, render_html, render_markdown
 from .report_bounds import section_bounds
@@ -201,15 +199,6 @@ def _merge(into: dict, new: dict, path: str = ""):
             into[k] = v
 
 
-def _usual_modes(root: Path):
-    """Give the report the permissions of ordinary files (the temporary ones are private: 0600/0700)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    root.chmod(0o777 & ~mask)
-    for p in root.rglob("*"):
-        p.chmod((0o777 if p.is_dir() else 0o666) & ~mask)
-
-
 def _load(designs: Iterable) -> list[Design]:
     if isinstance(designs, (str, Path, Design)):
         designs = [designs]
@@ -313,6 +302,5 @@ def build_report(design_paths_or_designs, out_dir, quick: bool = False, progress
             atomic_write_text(tmp / "report.md", md)
             atomic_write_json(tmp / "data.json", data)
             files = ["index.html", "report.md", "data.json"] + files
-            _usual_modes(tmp)
     return ReportResult(out_dir=Path(out_dir), files=files, data=data, sections=[s.title for s in built],
                         seconds=time.perf_counter() - t0, section_seconds=timing, quick=quick)

@@ -66,7 +66,7 @@ def section_bounds(ctx) -> Section:
         "`[tuning]` tolerances is computed too (full grasp dynamics, Coulomb friction on K taxels as "
         "complementarity constraints driven to the exact limit, IPOPT), and replayed in the exact simulator. "
         "Each controller's mean and peak force are given as ratios to the no-slip bound's mean.")]
-    data, findings, rows_all = {}, [], []
+    data, findings = {}, []
     # every bound first: they overlap the tuning running in the background, which the rows below need
     for d in ctx.designs:
         ctx.status(f"bounds: {d.name}")
@@ -104,7 +104,6 @@ def section_bounds(ctx) -> Section:
                    "held": s["held"], "slip": s["slip"], "rotation": s["rotation"],
                    "max_abs_slip": s["max_abs_slip"], "overrides": ov}
             rows.append(row)
-            rows_all.append({"design": d.name, **row})
             curves.append((kind, r.t, r.N))
         entry["controllers"] = rows
         data[d.name] = entry

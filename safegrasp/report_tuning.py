@@ -149,7 +149,6 @@ def section_tuning(ctx) -> Section:
     blocks.append(Table(["design", "gains", "stable", "pole radius", "gain margin", "phase margin", "modulus margin",
                          "bandwidth", "max stable k_N", "critical rate", "least stable rate"], rows,
                         caption="Stick-mode loop at each design's own rate"))
-    st = s.get("stability", {})
     findings = [Finding(
         f"tuned on `{d.name}`, the force law with k_N = {fmt(t.gains['k_N'], '', 4)}, k_mu = "
         f"{fmt(t.gains['k_mu'], '', 5)}, v = {fmt(t.gains['v'], '', 4)} m/s holds "
@@ -158,17 +157,16 @@ def section_tuning(ctx) -> Section:
         f"lower bound; the paper's gains hold {fmt(pv['held_fraction'] * 100, '%', 4)} (worst final slip "
         f"{fmt(pv['worst_slip'] * 1e3, 'mm', 3)}) at {fmt(pv['mean_ratio'], '', 4)} times.",
         claim="the controller is robust in presence of mass uncertainties")]
-    for dn, e in an_data.items():
+    if an_data:   # the rates are the same story on every design: state them for the first
+        dn, e = next(iter(an_data.items()))
         r = e["paper"]["rates"]
         if r.get("critical_rate"):
             findings.append(Finding(
                 f"`{dn}`: the paper's gains need a controller rate above {fmt(r['critical_rate'], 'Hz', 4)} "
                 f"(`k*k_N/2` without lag or filter) for a stable stick loop; the tuned gains above "
                 f"{fmt(e['tuned']['rates'].get('critical_rate'), 'Hz', 4)}."))
-        break
     return Section("tuning", "Tuning and linear analysis", blocks,
-                   data={"tuning": {"design": d.name, **s}, "linear_analysis": an_data,
-                         "stability": st}, findings=findings)
+                   data={"tuning": {"design": d.name, **s}, "linear_analysis": an_data}, findings=findings)
 
 
 section_tuning.deferred = True   # it waits for the background tuning

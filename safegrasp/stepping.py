@@ -36,7 +36,7 @@ from .contact import prox_step, STICK, INCIPIENT_ROTATIONAL
 from .controllers import _update_estimate, _demand, _command, CONSTANT, KNOWN, CONTROLLERS, ESTIMATORS
 from .design import Design, motion_segments
 
-__all__ = ["pack", "run", "P_FIELDS", "S_FIELDS", "H_FIELDS", "new_summary", "new_history", "NO_SCHEDULE"]
+__all__ = ["pack", "run", "jaw_velocity_grid", "P_FIELDS", "S_FIELDS", "H_FIELDS", "new_summary", "new_history", "NO_SCHEDULE"]
 
 #: Names of the entries of the parameter vector ``P``.
 P_FIELDS = ("m", "I", "c", "b", "mu", "k", "g", "k_N", "k_mu", "v", "normal_force", "h", "max_slip",
@@ -52,8 +52,6 @@ S_FIELDS = ("status", "stopped", "rows", "final_N", "peak_N", "slip", "rotation"
 H_FIELDS = ("t", "N", "F", "M_o", "w", "om", "slip", "rotation", "x", "mu_hat", "mode", "jaw_velocity",
             "command")
 
-_P = {k: i for i, k in enumerate(P_FIELDS)}
-_S = {k: i for i, k in enumerate(S_FIELDS)}
 
 # status / stopped codes
 OK, NONFINITE = 0, 1
@@ -111,6 +109,18 @@ def _jaw_velocity(t, j, seg_t, seg_v, seg_a, eps):
     while j + 1 < seg_t.size and seg_t[j + 1] < t - eps:
         j += 1
     return seg_v[j] + seg_a[j] * (t - seg_t[j]), j
+
+
+@njit(cache=True, nogil=True)
+def jaw_velocity_grid(seg_t, seg_v, seg_a, h, n):
+    """``V(t_i)`` at ``t_i = i*h``, ``i = 0..n`` (m/s), exactly as :func:`run` evaluates it."""
+    V = np.empty(n + 1)
+    V[0] = seg_v[0]
+    j = 0
+    eps = 1e-9 * h
+    for i in range(1, n + 1):
+        V[i], j = _jaw_velocity(i * h, j, seg_t, seg_v, seg_a, eps)
+    return V
 
 
 @njit(cache=True, nogil=True)

@@ -76,12 +76,7 @@ def _jaw_velocity_increments(design: Design):
     h, n = design.sim.dt, design.sim.n_steps
     seg = [np.asarray(a, dtype=float) for a in motion_segments(design)]
     eps = 1e-9 * h
-    V = np.empty(n + 1)
-    V[0] = seg[1][0]
-    j = 0
-    for i in range(1, n + 1):
-        V[i], j = stepping._jaw_velocity(i * h, j, seg[0], seg[1], seg[2], eps)
-    dV = np.diff(V)
+    dV = np.diff(stepping.jaw_velocity_grid(seg[0], seg[1], seg[2], h, n))
     imp = np.zeros(n)
     times = []
     ts, vs, acc = seg
@@ -218,6 +213,7 @@ def objective_value(N, kind: str) -> float:
 
 
 def _weights(n):
+    """Trapezoid weights of a time average over ``n`` equal intervals (the solvers' objectives too)."""
     w = np.full(n + 1, 1.0 / n)
     w[[0, -1]] *= 0.5
     return w

@@ -28,6 +28,7 @@ import numpy as np
 
 from .errors import SolverError
 from . import model
+from .trajectory import _weights
 
 __all__ = ["solve_cvxpy", "solve_casadi", "IPOPT_OPTIONS"]
 
@@ -53,12 +54,6 @@ def _cached(key, build):
     if len(_CACHE) > _CACHE_SIZE:
         _CACHE.popitem(last=False)
     return obj
-
-
-def _weights(n):
-    w = np.full(n + 1, 1.0 / n)
-    w[[0, -1]] *= 0.5
-    return w
 
 
 # --------------------------------------------------------------------------

@@ -61,6 +61,7 @@ import casadi as ca
 import numpy as np
 
 from .analysis import max_k_N, rate_stability
+from .io import finite_or_none
 from .closed_loop_model import ClosedLoopModel
 from .controllers import PAPER_GAINS, settled_force
 from .contact import n_min
@@ -214,7 +215,7 @@ class TuningResult:
                          "no-slip, nominal object of the scenario, impulses excluded)",
             "constraints": {"slip_tol": float(self.validation.slip_tol), "rot_tol": float(self.validation.rot_tol),
                             "stability_margin": float(self.design.tuning.stability_margin),
-                            "k_N_max_for_margin": tv.nonfinite_to_none(self.k_N_limit)},
+                            "k_N_max_for_margin": finite_or_none(self.k_N_limit)},
             "stability": self.stability, "starts": self.starts, "rounds": self.rounds,
             "solve_time": float(self.solve_time), "status": self.status, "grid": self.grid, "notes": self.notes,
         }

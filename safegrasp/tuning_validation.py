@@ -24,16 +24,14 @@ Validation
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .batch import simulate_batch
-from .contact import n_req
 from .design import Design
 from .errors import SolverError
-from .trajectory import least_envelope, requirement
+from .trajectory import least_envelope, objective_value, requirement
 
 __all__ = ["scenario_set", "validation_scenarios", "lower_bounds", "Validation", "validate"]
 
@@ -77,31 +75,22 @@ def _draws(design: Design, n: int, ss) -> list[dict]:
     return [{k: float(cols[k][i]) for k in cols} for i in range(n)]
 
 
-def _trapezoid_mean(E: np.ndarray) -> float:
-    """Time average of ``E`` on a uniform grid by the trapezoid rule: ``objective_value(E, "mean")``."""
-    n = E.size - 1
-    return float((E.sum() - 0.5 * (E[0] + E[-1])) / n) if n > 0 else float(E[0])
-
-
 def lower_bounds(design: Design, scenarios: list[dict]) -> tuple[np.ndarray, list[str]]:
     """Each scenario's trajectory lower bound on the time-mean normal force per jaw (N).
 
     Returns the bounds and notes (e.g. a scenario for which no rate-limited
     grip can stay in stick: its pointwise requirement is used instead).
     """
-    _, _, info = requirement(design, None, "exclude")
     nom = design.scalar_nominal
-    mga0 = info["mga"] / nom["object.mass"]        # m*(g + a_k) per unit mass, on the grid
-    b, dt = design.contact.width, design.sim.dt
+    dt = design.sim.dt
     vmax = design.actuator.max_speed
     N0 = design.actuator.initial_normal_force
     out, notes = [], []
     for i, sc in enumerate(scenarios):
         v = dict(nom)
         v.update(sc)
-        mga = mga0 * v["object.mass"]
-        c, mu = v["object.com_offset"], v["contact.friction"]
-        r = np.asarray(n_req(0.5 * mga, 0.5 * c * mga, mu, b), dtype=float)
+        _, r, _ = requirement(design, {k: v[k] for k in ("object.mass", "object.com_offset", "contact.friction")},
+                              "exclude")
         rate = None if vmax is None else v["contact.stiffness"] * vmax
         try:
             E = least_envelope(r, rate, dt, N0)
@@ -109,7 +98,7 @@ def lower_bounds(design: Design, scenarios: list[dict]) -> tuple[np.ndarray, lis
             E = np.maximum(r, 0.0)
             notes.append(f"scenario {i}: no rate-limited grip from the initial force stays in stick; "
                          "its pointwise requirement is used as the bound")
-        out.append(_trapezoid_mean(E))
+        out.append(objective_value(E, "mean"))
     return np.array(out), notes
 
 
@@ -200,6 +189,3 @@ def merge(a: Validation, b: Validation) -> Validation:
                       violations=int((~ok).sum()), slip_tol=a.slip_tol, rot_tol=a.rot_tol, held=held, slip=slip,
                       rotation=rot, mean_force=meanN, ratio=ratio, max_abs_slip=cat(a.max_abs_slip, b.max_abs_slip))
 
-
-def nonfinite_to_none(x):
-    return None if x is None or not math.isfinite(x) else float(x)

@@ -2,11 +2,11 @@
 from __future__ import annotations
 
 import json
-import math
 import sys
 
 from ..design import DesignError, load_design, parse_set
 from ..errors import SolverError
+from ..io import jsonable
 
 __all__ = ["add_design_args", "design_from_args", "emit", "jsonable", "main_guard"]
 
@@ -33,25 +33,6 @@ def overrides_from_args(args) -> dict:
 
 def design_from_args(args, path=None):
     return load_design(path if path is not None else args.design, overrides_from_args(args))
-
-
-def jsonable(obj):
-    """Recursively make ``obj`` strict-JSON: numpy scalars to Python, inf/nan to None."""
-    try:
-        import numpy as np
-    except ImportError:  # pragma: no cover
-        np = None
-    if isinstance(obj, dict):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [jsonable(v) for v in obj]
-    if np is not None and isinstance(obj, np.ndarray):
-        return jsonable(obj.tolist())
-    if np is not None and isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 def emit(args, result: dict, lines: list[str]):
