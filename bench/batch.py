@@ -29,7 +29,7 @@ import numpy as np
 
 import safegrasp as sg
 from timing import timed
-from safegrasp.contact import n_min
+from safegrasp.physics.contact import n_min
 
 ROOT = Path(__file__).resolve().parents[1]
 

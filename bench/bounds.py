@@ -18,8 +18,9 @@ from pathlib import Path
 
 import safegrasp as sg
 from timing import timed
-from safegrasp.optimize import optimize_grasp
-from safegrasp.trajectory import least_envelope, no_slip_bound, objective_value
+from safegrasp.bounds.slip_allowed import optimize_grasp
+from safegrasp.bounds.no_slip import no_slip_bound
+from safegrasp.bounds.requirement import least_envelope, objective_value
 
 ROOT = Path(__file__).resolve().parents[1]
 

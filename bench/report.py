@@ -12,7 +12,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from safegrasp.report import build_report
+from safegrasp.report.build import build_report
 
 ROOT = Path(__file__).resolve().parents[1]
 DESIGNS = [ROOT / "designs" / "paper_stationary.toml", ROOT / "designs" / "paper_moving.toml"]

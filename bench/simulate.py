@@ -15,7 +15,7 @@ from pathlib import Path
 
 import safegrasp as sg
 from timing import timed
-from safegrasp.contact import n_min
+from safegrasp.physics.contact import n_min
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -33,12 +33,12 @@ def main():
         ("constant-grip hold test (1000 steps)", lambda: sg.simulate(hold), 2e-3),
         ("  kernel only, paper case 1", None, None),
     ]
-    from safegrasp import stepping
-    P, Q, seg = stepping.pack(paper)
-    H = stepping.new_history(int(Q[3]))
-    S = stepping.new_summary()
+    from safegrasp.simulation import kernel
+    P, Q, seg = kernel.pack(paper)
+    H = kernel.new_history(int(Q[3]))
+    S = kernel.new_summary()
     rows[2] = ("  kernel only, paper case 1 (no Python wrapper)",
-               lambda: stepping.run(P, Q, *seg, stepping.NO_SCHEDULE, True, H, S), None)
+               lambda: kernel.run(P, Q, *seg, kernel.NO_SCHEDULE, True, H, S), None)
     print(f"{'case':<48} {'median':>10} {'min':>10} {'max':>10} {'goal':>8}")
     for name, fn, goal in rows:
         tm = timed(fn, a.repeat)

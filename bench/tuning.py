@@ -24,8 +24,8 @@ from pathlib import Path
 
 import safegrasp as sg
 from timing import timed
-from safegrasp import tuning_validation as tv
-from safegrasp.tuning import tune
+from safegrasp.tuning import validation as tv
+from safegrasp.tuning.tune import tune
 
 ROOT = Path(__file__).resolve().parents[1]
 

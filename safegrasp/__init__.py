@@ -2,8 +2,8 @@
 
 Exact line-contact friction through all five modes, an exact closed-loop
 simulator, minimum-normal-force lower bounds, controller tuning and reports.
-See ``../PHYSICS.md`` conventions, reproduced in the README: SI units, ``y`` up,
-``N`` the normal force of ONE jaw, ``k_N >= 0`` (the paper prints -0.75).
+Conventions (docs/physics.md): SI units, ``y`` up, ``N`` the normal force of
+ONE jaw, ``k_N >= 0`` (the paper prints -0.75).
 
 Quick use::
 
@@ -12,30 +12,34 @@ Quick use::
                               overrides={"object.com_offset": 0.002})
     r = safegrasp.simulate(d)
     r.summary()["held"], r.summary()["final_normal_force"]
-"""
-from .design import Design, DesignError, load_design, design_from_dict
-from .simulate import simulate, SimulationResult, SimulationError
-from .bounds import static_bounds, worst_case
-from .batch import simulate_batch, BatchResult
-from .critical import critical_value, CriticalResult
-from . import contact, controllers
 
-__version__ = "0.1.0"
+The subpackages hold one concept each: :mod:`safegrasp.design`,
+:mod:`safegrasp.physics`, :mod:`safegrasp.simulation`,
+:mod:`safegrasp.bounds`, :mod:`safegrasp.linear`, :mod:`safegrasp.tuning`,
+:mod:`safegrasp.studies`, :mod:`safegrasp.report`, :mod:`safegrasp.cli`,
+:mod:`safegrasp.util`.
+"""
+from .bounds.static import StaticBounds, static_bounds, worst_case
+from .design import Design, design_from_dict, load_design
+from .errors import DesignError, SafegraspError, SimulationError, SolverError
+from .simulation import BatchResult, SimulationResult, simulate, simulate_batch
+from .studies import CriticalResult, SweepResult, critical_value, sweep
+
+from .version import __version__
 
 # Solver-backed parts load on first use: importing cvxpy, CasADi and
 # python-control costs about a second that `safegrasp simulate` need not pay.
 _LAZY = {
-    "no_slip_bound": "trajectory", "TrajectoryBound": "trajectory", "least_envelope": "trajectory",
-    "optimize_grasp": "optimize", "GraspOptimum": "optimize",
-    "tune": "tuning", "TuningResult": "tuning",
-    "linear_analysis": "analysis", "LoopAnalysis": "analysis",
-    "estimator_study": "estimators",   # (sweep: `from safegrasp.sweep import sweep`; the module has its name)
-    "build_report": "report",
+    "no_slip_bound": "bounds.no_slip", "TrajectoryBound": "bounds.no_slip",
+    "optimize_grasp": "bounds.slip_allowed", "GraspOptimum": "bounds.slip_allowed",
+    "tune": "tuning.tune", "TuningResult": "tuning.tune",
+    "linear_analysis": "linear.force_loop", "LoopAnalysis": "linear.force_loop",
+    "build_report": "report.build", "ReportResult": "report.build",
 }
 
-__all__ = ["Design", "DesignError", "load_design", "design_from_dict", "simulate", "SimulationResult",
-           "SimulationError", "static_bounds", "worst_case", "contact", "controllers", "__version__",
-           "simulate_batch", "BatchResult", "critical_value", "CriticalResult", *_LAZY]
+__all__ = ["load_design", "design_from_dict", "Design", "simulate", "SimulationResult", "simulate_batch",
+           "BatchResult", "static_bounds", "StaticBounds", "worst_case", "critical_value", "CriticalResult", "sweep",
+           "SweepResult", "SafegraspError", "DesignError", "SolverError", "SimulationError", "__version__", *_LAZY]
 
 
 def __getattr__(name):

@@ -28,7 +28,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from safegrasp import __version__
+    from ..version import __version__
     p = _Parser(prog="safegrasp", description="Safe grasping with a two-jaw gripper: exact simulation, "
                 "minimum-force bounds, controller tuning and reports.")
     p.add_argument("--version", action="version", version=f"safegrasp {__version__}")

@@ -23,7 +23,7 @@ def _f(x, fmt="{:.6g}", unit=""):
 
 
 def run(args):
-    from ..analysis import linear_analysis
+    from ..linear.force_loop import linear_analysis
     d = design_from_args(args)
     a = linear_analysis(d, rate=args.rate)
     out = a.summary()

@@ -1,7 +1,7 @@
 """``safegrasp bound DESIGN [--set K=V ...] [--json] [--trajectory [--solver S] [-o DIR]]``.
 
 Static least normal forces; with ``--trajectory`` also the no-slip
-trajectory lower bound of :func:`safegrasp.trajectory.no_slip_bound` (a
+trajectory lower bound of :func:`safegrasp.bounds.no_slip.no_slip_bound` (a
 ``trajectory`` object in the JSON; ``-o DIR`` writes ``normal_force.csv``
 with columns ``t,N``).
 """
@@ -35,7 +35,7 @@ def add_parser(sub):
 
 
 def _trajectory(args, d):
-    from ..trajectory import no_slip_bound
+    from ..bounds.no_slip import no_slip_bound
     solvers = ["cvxpy", "casadi"] if args.solver == "both" else [args.solver]
     kw = dict(objective=args.objective, robust=not args.nominal,
               impulses="exclude" if args.exclude_impulses else "error")
@@ -49,14 +49,14 @@ def _trajectory(args, d):
         out["agreement"] = abs(a - b) / max(abs(a), abs(b), 1e-300)
         out["solvers"] = {r.solver: r.summary() for r in res}
     if args.output:
-        from ..io import write_csv
+        from ..util.io import write_csv
         path = write_csv(Path(args.output) / "normal_force.csv", {"t": tb.t, "N": tb.N})
         out["output"] = str(path)
     return out
 
 
 def run(args):
-    from ..bounds import static_bounds
+    from ..bounds.static import static_bounds
     d = design_from_args(args)
     sb = static_bounds(d)
     out = sb.summary()

@@ -4,9 +4,9 @@ from __future__ import annotations
 import json
 import sys
 
-from ..design import DesignError, load_design, parse_set
-from ..errors import SolverError
-from ..io import jsonable
+from ..design.design import load_design, parse_set
+from ..errors import DesignError, SimulationError, SolverError
+from ..util.io import jsonable
 
 __all__ = ["add_design_args", "design_from_args", "emit", "jsonable", "main_guard"]
 
@@ -53,18 +53,12 @@ def main_guard(args) -> int:
     except DesignError as e:
         sys.stderr.write(f"{prog}: error: {e}\n")
         return 2
-    except SolverError as e:
+    except (SolverError, SimulationError) as e:
         sys.stderr.write(f"{prog}: failed: {e}\n")
         return 3
     except KeyboardInterrupt:
         sys.stderr.write(f"{prog}: interrupted (finished outputs are kept)\n")
         return 130
-    except Exception as e:  # SimulationError and friends: still one line, no traceback
-        from ..simulate import SimulationError
-        if isinstance(e, SimulationError):
-            sys.stderr.write(f"{prog}: failed: {e}\n")
-            return 3
-        if isinstance(e, OSError):
-            sys.stderr.write(f"{prog}: error: {e.filename or ''}: {e.strerror or e}\n")
-            return 2
-        raise
+    except OSError as e:
+        sys.stderr.write(f"{prog}: error: {e.filename or ''}: {e.strerror or e}\n")
+        return 2

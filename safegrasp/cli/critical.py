@@ -28,7 +28,7 @@ def add_parser(sub):
 
 
 def run(args):
-    from ..critical import critical_value
+    from ..studies.critical import critical_value
     d = design_from_args(args)
     r = critical_value(d, args.param, lo=args.lo, hi=args.hi, tol=args.tol, scan=args.scan,
                        min_stick=args.min_stick)

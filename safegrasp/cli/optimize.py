@@ -1,7 +1,7 @@
 """``safegrasp optimize DESIGN --slip-tol M --rot-tol RAD [--taxels K] [--json] [-o DIR]``.
 
 Least normal force over the motion when bounded slip is allowed
-(:func:`safegrasp.optimize.optimize_grasp`), replayed open loop in the exact
+(:func:`safegrasp.bounds.slip_allowed.optimize_grasp`), replayed open loop in the exact
 simulator.  ``-o DIR`` writes ``normal_force.csv`` (columns ``t,N``).
 """
 from __future__ import annotations
@@ -32,7 +32,7 @@ def add_parser(sub):
 
 def run(args):
     from ..errors import DesignError
-    from ..optimize import optimize_grasp
+    from ..bounds.slip_allowed import optimize_grasp
     d = design_from_args(args)
     slip_tol = d.tuning.slip_tol if args.slip_tol is None else args.slip_tol
     rot_tol = d.tuning.rot_tol if args.rot_tol is None else args.rot_tol
@@ -41,7 +41,7 @@ def run(args):
     r = optimize_grasp(d, slip_tol, rot_tol, taxels=args.taxels, objective=args.objective)
     out = r.summary()
     if args.output:
-        from ..io import write_csv
+        from ..util.io import write_csv
         out["output"] = str(write_csv(Path(args.output) / "normal_force.csv", {"t": r.t, "N": r.N}))
     rp = out["replay"]
     unit = " N^2" if out["objective_kind"] == "squared" else " N"

@@ -17,8 +17,8 @@ def add_parser(sub):
 
 
 def run(args):
-    from ..design import load_design
-    from ..report import build_report
+    from ..design.design import load_design
+    from ..report.build import build_report
     ov = overrides_from_args(args)
     designs = [load_design(p, ov) for p in args.designs]
     res = build_report(designs, args.output, quick=args.quick, progress=not args.json)

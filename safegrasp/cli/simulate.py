@@ -13,7 +13,7 @@ def add_parser(sub):
 
 
 def run(args):
-    from ..simulate import simulate
+    from ..simulation.simulate import simulate
     d = design_from_args(args)
     r = simulate(d)
     s = r.summary()

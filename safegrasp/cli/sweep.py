@@ -32,7 +32,7 @@ def add_parser(sub):
 
 
 def run(args):
-    from ..sweep import sweep, DEFAULT_CHUNK
+    from ..studies.sweep import sweep, DEFAULT_CHUNK
     d = design_from_args(args)
     r = sweep(d, samples=args.samples, seed=args.seed, grid=args.grid,
               chunk_size=args.chunk_size if args.chunk_size is not None else DEFAULT_CHUNK,

@@ -68,9 +68,9 @@ def _header(r, source: str) -> str:
 
 def run(args):
     from ..errors import SolverError
-    from ..io import atomic_write_text
-    from ..progress import Progress
-    from ..tuning import tune, expected_steps
+    from ..util.io import atomic_write_text
+    from ..util.progress import Progress
+    from ..tuning.tune import tune, expected_steps
     d = design_from_args(args)
     n_starts = 3
     with Progress(expected_steps(n_starts), f"tune {d.name}") as prog:

@@ -1,0 +1,363 @@
+"""Design files: one TOML description of a grasp, validated once.
+
+A design is a TOML file with the sections ``[object]``, ``[contact]``,
+``[motion]``, ``[controller]``, ``[estimator]``, ``[uncertainty]``, ``[sim]``
+and the optional ``[actuator]``, ``[sensor]``, ``[bound]`` and ``[tuning]``.
+All quantities are SI (kg, m, s, N, rad, Hz).  The full schema with units is
+:data:`safegrasp.design.schema.SCHEMA` and is documented in ``designs/README.md``.
+
+Every key can be addressed as ``"section.key"`` (for instance
+``"object.com_offset"``); :func:`load_design` takes such overrides and
+:meth:`Design.replace` returns a modified, re-validated copy.  Anything that
+is not allowed raises :class:`DesignError` with one line that names the key,
+the value and what is allowed.
+"""
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+from ..errors import DesignError
+from .schema import (SCHEMA, REQUIRED_BY_CONTROLLER, REQUIRED_BY_MOTION, coerce as _coerce, design_error,
+                     format_value, split_key)
+
+__all__ = [
+    "DesignError", "Design", "SCHEMA", "load_design", "design_from_dict",
+    "parse_set", "format_value", "dumps_toml",
+]
+
+# --------------------------------------------------------------------------
+# typed sections
+# --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    mass: float
+    inertia: float
+    com_offset: float
+
+
+@dataclass(frozen=True)
+class ContactSpec:
+    width: float
+    friction: float
+    stiffness: float
+
+
+@dataclass(frozen=True)
+class MotionSpec:
+    kind: str
+    step_time: float | None
+    step_velocity: float | None
+    segments: list | None
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    kind: str
+    k_N: float | None
+    k_mu: float | None
+    v: float | None
+    normal_force: float | None
+    rate: float
+
+
+@dataclass(frozen=True)
+class EstimatorSpec:
+    kind: str
+
+
+@dataclass(frozen=True)
+class UncertaintySpec:
+    com_offset: list | None
+    mass: list | None
+    friction: list | None
+    inertia: list | None
+    stiffness: list | None
+
+    def ranges(self) -> dict[str, list]:
+        """The given ranges as ``{"object.mass": [lo, hi], ...}``."""
+        sec = {"com_offset": "object", "mass": "object", "inertia": "object",
+               "friction": "contact", "stiffness": "contact"}
+        return {f"{sec[k]}.{k}": getattr(self, k) for k in sec if getattr(self, k) is not None}
+
+
+@dataclass(frozen=True)
+class SimSpec:
+    duration: float
+    dt: float
+    max_slip: float
+    max_rotation: float
+    incipient_tol: float
+    gravity: float
+
+    @property
+    def n_steps(self) -> int:
+        """Number of time steps, ``round(duration/dt)``."""
+        return max(1, int(round(self.duration / self.dt)))
+
+
+@dataclass(frozen=True)
+class ActuatorSpec:
+    max_speed: float | None
+    initial_normal_force: float | None
+    time_constant: float
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    cutoff: float
+
+
+@dataclass(frozen=True)
+class BoundSpec:
+    objective: str
+
+
+@dataclass(frozen=True)
+class TuningSpec:
+    k_N: list
+    k_mu: list
+    v: list
+    slip_tol: float
+    rot_tol: float
+    stability_margin: float
+
+
+_SPECS = {"object": ObjectSpec, "contact": ContactSpec, "motion": MotionSpec, "controller": ControllerSpec,
+          "estimator": EstimatorSpec, "uncertainty": UncertaintySpec, "sim": SimSpec, "actuator": ActuatorSpec,
+          "sensor": SensorSpec, "bound": BoundSpec, "tuning": TuningSpec}
+
+
+@dataclass(frozen=True)
+class Design:
+    """A validated grasp design.
+
+    Attributes
+    ----------
+    values : dict
+        Flat ``{"section.key": value}`` of every key, defaults filled in
+        (optional keys without a default are absent).
+    given : dict
+        Flat ``{"section.key": value}`` of the keys the file and the
+        overrides actually set (what :meth:`to_toml` writes).
+    source : str or None
+        The file it was read from.
+    """
+    values: dict
+    given: dict
+    source: str | None = None
+    name: str = "design"
+    object: ObjectSpec = field(init=False, repr=False, compare=False)
+    contact: ContactSpec = field(init=False, repr=False, compare=False)
+    motion: MotionSpec = field(init=False, repr=False, compare=False)
+    controller: ControllerSpec = field(init=False, repr=False, compare=False)
+    estimator: EstimatorSpec = field(init=False, repr=False, compare=False)
+    uncertainty: UncertaintySpec = field(init=False, repr=False, compare=False)
+    sim: SimSpec = field(init=False, repr=False, compare=False)
+    actuator: ActuatorSpec = field(init=False, repr=False, compare=False)
+    sensor: SensorSpec = field(init=False, repr=False, compare=False)
+    bound: BoundSpec = field(init=False, repr=False, compare=False)
+    tuning: TuningSpec = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        for sec, cls in _SPECS.items():
+            kw = {k: self.values.get(f"{sec}.{k}") for k in SCHEMA[sec]}
+            object.__setattr__(self, sec, cls(**kw))
+
+    def get(self, key: str, default: Any = None) -> Any:
+        """Value of ``"section.key"`` (``default`` if optional and absent)."""
+        split_key(key)
+        return self.values.get(key, default)
+
+    def replace(self, overrides: Mapping[str, Any]) -> "Design":
+        """A new validated design with ``{"section.key": value}`` applied."""
+        given = dict(self.given)
+        for k, v in overrides.items():
+            split_key(k, v)
+            given[k] = v
+        return _build(given, self.source, self.name)
+
+    def to_dict(self) -> dict:
+        """Nested ``{section: {key: value}}`` of the given keys (TOML-ready)."""
+        return _nest(self.given)
+
+    def to_toml(self, header: str = "") -> str:
+        """The design as TOML text (given keys only), with an optional comment header."""
+        return dumps_toml(self.to_dict(), header)
+
+    @property
+    def scalar_nominal(self) -> dict:
+        """The nominal values of every key that ``[uncertainty]`` may vary."""
+        return {k: self.values[k] for k in ("object.mass", "object.inertia", "object.com_offset",
+                                             "contact.friction", "contact.stiffness")}
+
+
+def _nest(flat: Mapping[str, Any]) -> dict:
+    out: dict = {}
+    for sec in SCHEMA:
+        for k in SCHEMA[sec]:
+            key = f"{sec}.{k}"
+            if key in flat:
+                out.setdefault(sec, {})[k] = flat[key]
+    return out
+
+
+def _flatten(doc: Mapping[str, Any]) -> dict:
+    flat = {}
+    for sec, body in doc.items():
+        if sec not in SCHEMA:
+            raise DesignError(f"[{sec}] = ...: unknown section; allowed sections are " + ", ".join(SCHEMA))
+        if not isinstance(body, Mapping):
+            raise DesignError(f"{sec} = {format_value(body)}: must be a table [{sec}]")
+        for k, v in body.items():
+            key = f"{sec}.{k}"
+            if k not in SCHEMA[sec]:
+                raise DesignError(f"{key} = {format_value(v)}: unknown key in [{sec}]; allowed keys are "
+                                  + ", ".join(SCHEMA[sec]))
+            flat[key] = v
+    return flat
+
+
+def _build(given: Mapping[str, Any], source: str | None, name: str) -> Design:
+    values: dict = {}
+    clean_given: dict = {}
+    for sec, fields in SCHEMA.items():
+        for k, f in fields.items():
+            key = f"{sec}.{k}"
+            if key in given:
+                v = _coerce(key, f, given[key])
+                values[key] = v
+                clean_given[key] = v
+            elif f.default is not None:
+                values[key] = list(f.default) if isinstance(f.default, list) else f.default
+            elif f.required:
+                raise DesignError(f"{key} = (missing): required key; give it in [{sec}] ({f.doc}, {f.unit})")
+    _cross_check(values)
+    return Design(values=values, given=clean_given, source=source, name=name)
+
+
+def _cross_check(v: dict) -> None:
+    b = v["contact.width"]
+    c = v["object.com_offset"]
+    if not abs(c) < b / 2:
+        raise design_error("object.com_offset", c, f"must satisfy |com_offset| < width/2 = {b / 2:g} m")
+    if v["sim.dt"] > v["sim.duration"]:
+        raise design_error("sim.dt", v["sim.dt"], f"must be <= sim.duration = {v['sim.duration']:g} s")
+    ck = v["controller.kind"]
+    for k in REQUIRED_BY_CONTROLLER[ck]:
+        if f"controller.{k}" not in v:
+            f = SCHEMA["controller"][k]
+            raise DesignError(f'controller.{k} = (missing): required when controller.kind = "{ck}" '
+                              f"({f.doc}, {f.unit})")
+    mk = v["motion.kind"]
+    for k in REQUIRED_BY_MOTION[mk]:
+        if f"motion.{k}" not in v:
+            f = SCHEMA["motion"][k]
+            raise DesignError(f'motion.{k} = (missing): required when motion.kind = "{mk}" ({f.doc}, {f.unit})')
+    rate = v["controller.rate"]
+    if rate > 0 and ck != "constant":
+        ratio = 1.0 / (rate * v["sim.dt"])
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+            raise design_error("controller.rate", rate,
+                       f"the sample period 1/rate must be a whole multiple of sim.dt = {v['sim.dt']:g} s "
+                       f"(1/(rate*dt) = {ratio:.6g}); 0 means every step")
+    cr = v.get("uncertainty.com_offset")
+    if cr is not None and not (abs(cr[0]) < b / 2 and abs(cr[1]) < b / 2):
+        raise design_error("uncertainty.com_offset", cr, f"both ends must satisfy |c| < width/2 = {b / 2:g} m")
+    if "actuator.max_speed" in v and ck != "constant" and v["controller.v"] > v["actuator.max_speed"]:
+        raise design_error("controller.v", v["controller.v"],
+                   f"must be <= actuator.max_speed = {v['actuator.max_speed']:g} m/s")
+    for name in ("k_N", "k_mu", "v"):
+        lo, hi = v[f"tuning.{name}"]
+        if name == "k_N" and lo <= 0:
+            raise design_error(f"tuning.{name}", v[f"tuning.{name}"], "both ends must be > 0")
+
+
+# --------------------------------------------------------------------------
+# loading
+# --------------------------------------------------------------------------
+
+def parse_set(text: str) -> tuple[str, Any]:
+    """Parse one ``--set section.key=value`` argument.
+
+    The value is read as a TOML value when it is one (``0.002``,
+    ``[0, 0.005]``, ``true``, ``"x"``), else taken as a bare string
+    (``controller.kind=constant``).
+    """
+    if not isinstance(text, str) or "=" not in text:
+        raise DesignError(f"--set {text} = ?: must be written section.key=value, e.g. object.com_offset=0.002")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    raw = raw.strip()
+    split_key(key, raw)
+    if raw == "":
+        raise DesignError(f"{key} = (empty): --set needs a value, e.g. {key}=0.002")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+def design_from_dict(doc: Mapping[str, Any], overrides: Mapping[str, Any] | None = None,
+                     name: str = "design", source: str | None = None) -> Design:
+    """Validate a nested ``{section: {key: value}}`` mapping into a :class:`Design`."""
+    given = _flatten(doc)
+    for k, v in (overrides or {}).items():
+        split_key(k, v)
+        given[k] = v
+    return _build(given, source, name)
+
+
+def load_design(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Design:
+    """Read, override and validate a design file.
+
+    Parameters
+    ----------
+    path : str or Path
+        TOML design file.
+    overrides : mapping, optional
+        ``{"section.key": value}`` applied on top of the file, e.g.
+        ``{"object.com_offset": 0.002}``.
+
+    Returns
+    -------
+    Design
+
+    Raises
+    ------
+    DesignError
+        Missing or malformed file, unknown key, wrong type or a value out of
+        range; the message names the key, the value and what is allowed.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise DesignError(f"design = {format_value(str(path))}: no such file; give the path of a .toml design")
+    try:
+        doc = tomllib.loads(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise DesignError(f"design = {format_value(str(path))}: not a UTF-8 text file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise DesignError(f"design = {format_value(str(path))}: malformed TOML ({e})") from None
+    return design_from_dict(doc, overrides, name=p.stem, source=str(p))
+
+
+# --------------------------------------------------------------------------
+# TOML writing (the schema only has tables of scalars, strings and lists)
+# --------------------------------------------------------------------------
+
+def dumps_toml(doc: Mapping[str, Mapping[str, Any]], header: str = "") -> str:
+    """Write a nested ``{section: {key: value}}`` as TOML text."""
+    lines = []
+    if header:
+        lines += ["# " + ln if ln else "#" for ln in header.splitlines()]
+        lines.append("")
+    for sec, body in doc.items():
+        lines.append(f"[{sec}]")
+        for k, v in body.items():
+            lines.append(f"{k} = {format_value(v)}")
+        lines.append("")
+    return "\n".join(lines)

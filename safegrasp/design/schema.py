@@ -1,0 +1,247 @@
+"""The design-file schema: every section and key, its unit, default and check.
+
+:data:`SCHEMA` is the single description of what a design may contain;
+``designs/README.md`` documents the same table for users.  :func:`coerce`
+type-checks one value and raises :class:`DesignError` with one line:
+``key = value: what is allowed``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from ..errors import DesignError
+
+__all__ = ["Field", "SCHEMA", "REQUIRED_BY_CONTROLLER", "REQUIRED_BY_MOTION", "format_value", "coerce",
+           "design_error", "split_key", "G"]
+
+#: Standard gravity used unless ``sim.gravity`` says otherwise (m/s^2).
+G = 9.81
+
+
+@dataclass(frozen=True)
+class Field:
+    """One key of the schema.
+
+    ``kind`` is one of ``number``, ``int``, ``choice``, ``range``,
+    ``segments``.  ``check`` returns ``None`` if a (type-correct) value is
+    allowed, else the text of what is allowed.
+    """
+    kind: str
+    unit: str
+    doc: str
+    default: Any = None          # None: optional without default, or required
+    required: bool = False
+    choices: tuple = ()
+    check: Callable[[Any], str | None] | None = None
+
+
+def _gt0(v):
+    return None if v > 0 else "must be > 0"
+
+
+def _ge0(v):
+    return None if v >= 0 else "must be >= 0"
+
+
+def _finite(v):
+    return None
+
+
+def _kN_check(v):
+    if v < 0:
+        return ("must be >= 0; the paper prints k_N = -0.75, but with that sign the "
+                "stick-mode pole is +k*|k_N| and the grip runs away: read it as +0.75 "
+                "(docs/physics.md section 4)")
+    return None
+
+
+def _range_pos(v):
+    return None if v[0] > 0 else "both ends must be > 0"
+
+
+def _range_nonneg(v):
+    return None if v[0] >= 0 else "both ends must be >= 0"
+
+
+SCHEMA: dict[str, dict[str, Field]] = {
+    "object": {
+        "mass": Field("number", "kg", "object mass m", required=True, check=_gt0),
+        "inertia": Field("number", "kg m^2", "moment of inertia I_xx about the CoM (axis along the jaw normal)",
+                         required=True, check=_gt0),
+        "com_offset": Field("number", "m", "CoM offset c from the midpoint o of the contact line (|c| < width/2)",
+                            default=0.0),
+    },
+    "contact": {
+        "width": Field("number", "m", "length b of the contact (sensor) line", required=True, check=_gt0),
+        "friction": Field("number", "-", "Coulomb friction coefficient mu", required=True, check=_gt0),
+        "stiffness": Field("number", "N/m", "jaw stiffness k: N = k*max(x, 0) per jaw", required=True, check=_gt0),
+    },
+    "motion": {
+        "kind": Field("choice", "", "jaw motion", default="stationary",
+                      choices=("stationary", "velocity_step", "profile")),
+        "step_time": Field("number", "s", "time of the ideal jaw velocity step (velocity_step)", check=_ge0),
+        "step_velocity": Field("number", "m/s", "size of the ideal jaw velocity step, up positive (velocity_step)",
+                               check=_finite),
+        "segments": Field("segments", "[[s, m/s^2], ...]",
+                          "piecewise-constant jaw acceleration [[duration, accel], ...] from rest (profile)"),
+    },
+    "controller": {
+        "kind": Field("choice", "", "grip controller", required=True,
+                      choices=("force", "limit_surface", "constant")),
+        "k_N": Field("number", "m/(N s)", "force feedback gain of eq 16 (>= 0, see the sign note)", check=_kN_check),
+        "k_mu": Field("number", "-", "safety factor on the friction-based force demand", check=_ge0),
+        "v": Field("number", "m/s", "constant closing speed of eq 16", check=_gt0),
+        "normal_force": Field("number", "N", "normal force per jaw held from t = 0 (constant)", check=_ge0),
+        "rate": Field("number", "Hz", "controller sampling rate, zero-order hold (0: every sim step)",
+                      default=0.0, check=_ge0),
+    },
+    "estimator": {
+        "kind": Field("choice", "", "friction-coefficient estimate used by the controller", default="known",
+                      choices=("known", "max_ratio", "limit_surface")),
+    },
+    "uncertainty": {
+        "com_offset": Field("range", "m", "range of the CoM offset c"),
+        "mass": Field("range", "kg", "range of the mass", check=_range_pos),
+        "friction": Field("range", "-", "range of the friction coefficient", check=_range_pos),
+        "inertia": Field("range", "kg m^2", "range of the inertia", check=_range_pos),
+        "stiffness": Field("range", "N/m", "range of the jaw stiffness", check=_range_pos),
+    },
+    "sim": {
+        "duration": Field("number", "s", "simulated time", required=True, check=_gt0),
+        "dt": Field("number", "s", "time step", required=True, check=_gt0),
+        "max_slip": Field("number", "m", "stop (not held) once |relative CoM displacement| exceeds this",
+                          default=0.05, check=_gt0),
+        "max_rotation": Field("number", "rad", "stop (not held) once |rotation| exceeds this (small-rotation model)",
+                              default=0.2, check=_gt0),
+        "incipient_tol": Field("number", "-", "stick with grip margin N/N_req <= 1 + tol is labelled incipient",
+                               default=1e-3, check=_gt0),
+        "gravity": Field("number", "m/s^2", "gravitational acceleration g", default=G, check=_ge0),
+    },
+    "actuator": {
+        "max_speed": Field("number", "m/s", "jaw closing/opening speed limit (absent: unlimited)", check=_gt0),
+        "initial_normal_force": Field("number", "N", "normal force per jaw at t = 0 (absent: first touch, N = 0)",
+                                      check=_ge0),
+        "time_constant": Field("number", "s", "first-order lag of the jaw speed behind the command",
+                               default=0.0, check=_ge0),
+    },
+    "sensor": {
+        "cutoff": Field("number", "Hz", "first-order low-pass on the measured N, F, M_o (0: none)",
+                        default=0.0, check=_ge0),
+    },
+    "bound": {
+        "objective": Field("choice", "", "objective of the trajectory lower bound", default="mean",
+                           choices=("mean", "peak", "squared")),
+    },
+    "tuning": {
+        "k_N": Field("range", "m/(N s)", "bounds on the tuned k_N", default=[0.01, 5.0], check=_range_pos),
+        "k_mu": Field("range", "-", "bounds on the tuned k_mu", default=[1.0, 2.0], check=_range_nonneg),
+        "v": Field("range", "m/s", "bounds on the tuned v", default=[0.005, 0.5], check=_range_pos),
+        "slip_tol": Field("number", "m", "largest allowed |slip| at the end of every scenario", default=1e-3,
+                          check=_gt0),
+        "rot_tol": Field("number", "rad", "largest allowed |rotation| at the end of every scenario", default=0.02,
+                         check=_gt0),
+        "stability_margin": Field("number", "-",
+                                  "required modulus margin min|1 + L| = 1/||S||_inf of the sampled stick-mode "
+                                  "loop at controller.rate (0.5: ||S||_inf <= 2, so gain margin >= 2 and phase "
+                                  "margin >= 29 deg; 0: stable only)",
+                                  default=0.5, check=lambda v: None if 0 <= v < 1 else "must be in [0, 1)"),
+    },
+}
+
+#: Keys a ``[controller]`` of each kind must give.
+REQUIRED_BY_CONTROLLER = {
+    "force": ("k_N", "k_mu", "v"),
+    "limit_surface": ("k_N", "k_mu", "v"),
+    "constant": ("normal_force",),
+}
+#: Keys a ``[motion]`` of each kind must give.
+REQUIRED_BY_MOTION = {
+    "stationary": (),
+    "velocity_step": ("step_time", "step_velocity"),
+    "profile": ("segments",),
+}
+
+
+def format_value(v: Any) -> str:
+    """Format a value the way it would be written in TOML (for messages)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(format_value(x) for x in v) + "]"
+    return str(v)
+
+
+def design_error(key: str, value: Any, allowed: str) -> DesignError:
+    """The one-line error ``key = value: allowed``."""
+    return DesignError(f"{key} = {format_value(value)}: {allowed}")
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def coerce(key: str, f: Field, v: Any) -> Any:
+    """Type-check one value and return it in canonical form."""
+    unit = f" ({f.unit})" if f.unit and f.kind in ("number", "range") else ""
+    given = v
+    if f.kind == "number":
+        if not _is_number(v) or not math.isfinite(float(v)):
+            raise design_error(key, v, f"must be a finite number{unit}")
+        v = float(v)
+    elif f.kind == "choice":
+        if not isinstance(v, str) or v not in f.choices:
+            raise design_error(key, v, "must be one of " + ", ".join(f'"{c}"' for c in f.choices))
+    elif f.kind == "range":
+        if (not isinstance(v, (list, tuple)) or len(v) != 2 or not all(_is_number(x) for x in v)
+                or not all(math.isfinite(float(x)) for x in v)):
+            raise design_error(key, v, f"must be a range [lo, hi] of two finite numbers{unit}")
+        v = [float(v[0]), float(v[1])]
+        if v[0] > v[1]:
+            raise design_error(key, given, "must be a range [lo, hi] with lo <= hi")
+    elif f.kind == "segments":
+        ok = isinstance(v, (list, tuple)) and len(v) > 0
+        if ok:
+            out = []
+            for seg in v:
+                if (not isinstance(seg, (list, tuple)) or len(seg) != 2 or not all(_is_number(x) for x in seg)
+                        or not all(math.isfinite(float(x)) for x in seg) or not float(seg[0]) > 0):
+                    ok = False
+                    break
+                out.append([float(seg[0]), float(seg[1])])
+        if not ok:
+            raise design_error(key, v, "must be a non-empty list [[duration, accel], ...] of finite numbers, "
+                               "durations > 0 (s, m/s^2)")
+        v = out
+    if f.check is not None:
+        msg = f.check(v)
+        if msg:
+            raise design_error(key, given, msg + unit)
+    return v
+
+
+_NOVALUE = object()
+
+
+def split_key(key: str, value: Any = _NOVALUE) -> tuple[str, str]:
+    """``(section, key)`` of ``"section.key"``; a :class:`DesignError` naming the key if it is unknown."""
+    shown = "?" if value is _NOVALUE else format_value(value)
+    if not isinstance(key, str) or key.count(".") != 1:
+        raise DesignError(f"{key!s} = {shown}: a key must be written section.key, e.g. object.com_offset")
+    sec, k = key.split(".")
+    if sec not in SCHEMA:
+        raise DesignError(f"{key} = {shown}: unknown section [{sec}]; allowed sections are "
+                          + ", ".join(SCHEMA))
+    if k not in SCHEMA[sec]:
+        raise DesignError(f"{key} = {shown}: unknown key in [{sec}]; allowed keys are "
+                          + ", ".join(SCHEMA[sec]))
+    return sec, k

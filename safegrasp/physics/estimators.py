@@ -1,0 +1,60 @@
+"""Friction-coefficient estimators of the grip controllers (docs/physics.md section 4).
+
+The controller's estimate ``mu_hat`` of the friction coefficient:
+
+``known``
+    ``mu_hat = mu``.
+``max_ratio``
+    running maximum of ``|F|/N`` over the samples: exact in translational
+    slip, biased low in rotational slip, never above ``mu``.
+``limit_surface``
+    running maximum of ``(2|M_o| + sqrt(4 M_o^2 + b^2 F^2))/(b N)``, which is
+    exact in any slip mode and never above ``mu``.
+
+Before any contact (``N = 0``) the running estimates are 0.  The compiled
+:func:`update_estimate_kernel` is what the simulator calls;
+:func:`update_estimate` is the same law for plain floats.
+"""
+from __future__ import annotations
+
+from numba import njit
+
+from ..util import jitcache
+from .contact import mu_from_wrench_kernel
+
+__all__ = ["ESTIMATORS", "KNOWN", "MAX_RATIO", "LIMIT_SURFACE", "update_estimate", "update_estimate_kernel"]
+
+#: Estimator kinds, indexed by the integer codes the compiled kernel uses.
+ESTIMATORS = ("known", "max_ratio", "limit_surface")
+KNOWN, MAX_RATIO, LIMIT_SURFACE = 0, 1, 2
+
+
+@njit(cache=True, nogil=True)
+def update_estimate_kernel(kind, mu_hat, F, Mo, N, b, mu):
+    """One update of ``mu_hat`` from a measured wrench (compiled; ``kind`` an index into :data:`ESTIMATORS`)."""
+    if kind == KNOWN:
+        return mu
+    if N <= 0.0:
+        return mu_hat
+    if kind == MAX_RATIO:
+        r = abs(F) / N
+    else:
+        r = mu_from_wrench_kernel(F, Mo, N, b)
+    return r if r > mu_hat else mu_hat
+
+
+def update_estimate(kind, mu_hat, F, M_o, N, b, mu=None):
+    """One update of the friction-coefficient estimate from a measured wrench.
+
+    ``mu`` (the true coefficient) is used only by ``kind = "known"``.
+    """
+    if kind not in ESTIMATORS:
+        raise ValueError(f'kind = "{kind}": must be one of {", ".join(ESTIMATORS)}')
+    if kind == "known" and mu is None:
+        raise ValueError('kind = "known" needs mu')
+    return update_estimate_kernel(ESTIMATORS.index(kind), float(mu_hat), float(F), float(M_o), float(N),
+                                  float(b), float(mu if mu is not None else 0.0))
+
+
+# numba caches per file; compiled callers embed code from other modules
+jitcache.refresh(__name__)

@@ -1,0 +1,1 @@
+"""Comparison reports: build, blocks (Markdown and HTML), figures, and one module per section."""

@@ -1,0 +1,299 @@
+"""Comparison reports: one call turns designs into a report for a design review.
+
+:func:`build_report` runs a list of section builders (:data:`SECTIONS`) and
+writes, atomically (a failed run leaves the previous report untouched)::
+
+    OUT/index.html       one self-contained page (CSS inline, figures as base64 PNG, no external URL)
+    OUT/report.md        the same report for a code host; figures as side files
+    OUT/figures/*.png    and *.svg
+    OUT/data.json        every number the report shows: runs, critical, bounds, findings, ...
+
+Adding a section
+----------------
+A section is a function ``build(ctx: ReportContext) -> Section``
+(:class:`safegrasp.report.blocks.Section`): it computes through the API
+(``ctx.simulate(design)`` caches runs, ``ctx.add_run`` records a run in
+``data["runs"]``), draws figures with :mod:`safegrasp.report.figures` and registers
+them with ``ctx.figure(fig, name, caption)`` (returns the block to place),
+and returns its blocks, its part of ``data.json`` (merged recursively, so
+that two sections may fill different keys of one dict, e.g.
+``critical.<kind>.analytic`` and ``critical.<kind>.simulated``; a clash of
+two leaves is an error) and its findings.  Insert it into :data:`SECTIONS`
+(or pass ``sections=``); section numbers follow the order.  The findings
+section must stay last: it lists the findings of all earlier sections.  A
+builder with the attribute ``deferred = True`` is evaluated after the others
+(it waits for a background job of :data:`PREFETCH`, so the other sections
+overlap that job) but shown in its place.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import re
+import time
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable
+
+from ..version import __version__
+from ..design.design import Design, load_design
+from ..errors import DesignError
+from ..simulation.simulate import SimulationResult, simulate
+from ..util.io import atomic_directory, atomic_write_bytes, atomic_write_json, atomic_write_text, jsonable
+from ..util.progress import Progress
+from .blocks import FigureRef, Finding, Section, Text, merge_data, render_html, render_markdown
+from .figures import RenderedFigure, render
+from .sections.bounds import section_bounds
+from .sections.designs import section_designs
+from .sections.findings import section_findings
+from .sections.limit_set import section_limit_set
+from .sections.reproduction import section_reproduction
+from .sections.robustness import section_com_offset
+from .sections.tuning import prefetch as prefetch_tuning, section_tuning
+
+__all__ = ["build_report", "ReportResult", "ReportContext", "SECTIONS"]
+
+#: The report's sections, in order (the findings section last).
+SECTIONS: list[Callable[["ReportContext"], Section]] = [
+    section_designs,
+    section_reproduction,
+    section_limit_set,
+    section_bounds,
+    section_com_offset,
+    section_tuning,
+    section_findings,
+]
+
+
+#: Long jobs started in a background process before the sections run.
+PREFETCH: list[Callable[["ReportContext"], None]] = [prefetch_tuning]
+
+
+@contextmanager
+def _background(enabled: bool):
+    """One worker process (spawned: no forked numba/CasADi state) for :data:`PREFETCH` jobs."""
+    if not enabled:
+        yield None
+        return
+    ex = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+    try:
+        yield ex
+    except BaseException:
+        ex.shutdown(wait=False, cancel_futures=True)
+        raise
+    ex.shutdown(wait=True, cancel_futures=True)
+
+
+class ReportContext:
+    """What a section builder gets: the designs, the mode, shared runs and registries.
+
+    Attributes
+    ----------
+    designs : list of Design
+        In the order given; names are unique.
+    quick : bool
+        Coarser sweeps (for tests); never a coarser physics of the designs' own runs.
+    data : dict
+        ``data.json`` as merged so far (earlier sections' data can be read).
+    runs : list of dict
+        ``{design, controller, overrides, summary}`` entries of ``data["runs"]``.
+    findings : list of Finding
+        All findings so far.
+    results : dict
+        ``design name -> SimulationResult`` of each design as given (set by the reproduction section).
+    """
+
+    def __init__(self, designs: list[Design], quick: bool, progress: Progress):
+        self.designs = designs
+        self.quick = quick
+        self.progress = progress
+        self.data: dict = {}
+        self.runs: list[dict] = []
+        self.findings: list[Finding] = []
+        self.figures: dict[str, RenderedFigure] = {}
+        self.results: dict[str, SimulationResult] = {}
+        self._cache: dict = {}
+        #: A one-process pool for long jobs started early (:data:`PREFETCH`), or None.
+        self.executor = None
+        #: Futures of those jobs by name.
+        self.background: dict = {}
+
+    def simulate(self, design: Design) -> SimulationResult:
+        """:func:`safegrasp.simulate`, cached by the design's values (runs are deterministic)."""
+        key = repr(sorted(design.values.items()))
+        if key not in self._cache:
+            self._cache[key] = simulate(design)
+        return self._cache[key]
+
+    def memo(self, key: str, fn: Callable):
+        """``fn()`` computed once per report under ``key`` (for results two sections share)."""
+        k = ("memo", key)
+        if k not in self._cache:
+            self._cache[k] = fn()
+        return self._cache[k]
+
+    def result(self, design: Design) -> SimulationResult:
+        """The run of a design as given."""
+        return self.results.get(design.name) or self.simulate(design)
+
+    def add_run(self, design: str, controller: str, summary: dict, overrides: dict | None = None):
+        """Record a run in ``data["runs"]``."""
+        self.runs.append({"design": design, "controller": controller, "overrides": dict(overrides or {}),
+                          "summary": summary})
+
+    def figure(self, fig, name: str, caption: str) -> FigureRef:
+        """Render a matplotlib figure to ``figures/<name>.png/.svg``; returns the block that shows it."""
+        if name in self.figures:
+            raise ValueError(f"figure name {name!r} used twice in one report")
+        self.figures[name] = render(fig, name, caption)
+        return FigureRef(name, caption)
+
+    def status(self, note: str):
+        """Show what is being done next to the progress bar."""
+        self.progress.update(0, note=note)
+
+    @staticmethod
+    def slug(name: str) -> str:
+        """A file-name-safe form of a design name."""
+        return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "design"
+
+
+@dataclass
+class ReportResult:
+    """What :func:`build_report` wrote.
+
+    Attributes
+    ----------
+    out_dir : Path
+    files : list of str
+        Paths relative to ``out_dir``.
+    data : dict
+        The content of ``data.json``.
+    sections : list of str
+        Section titles in order.
+    seconds : float
+        Wall time of the whole build (s).
+    section_seconds : dict
+        Wall time per section key (s).
+    """
+    out_dir: Path
+    files: list
+    data: dict
+    sections: list
+    seconds: float
+    section_seconds: dict = field(default_factory=dict)
+    quick: bool = False
+
+    def summary(self) -> dict:
+        """JSON-serialisable summary (what ``safegrasp report --json`` prints)."""
+        return {"out_dir": str(self.out_dir), "files": list(self.files), "sections": list(self.sections),
+                "findings": list(self.data.get("findings", [])), "seconds": self.seconds,
+                "section_seconds": dict(self.section_seconds), "quick": self.quick}
+
+
+def _load(designs: Iterable) -> list[Design]:
+    if isinstance(designs, (str, Path, Design)):
+        designs = [designs]
+    out = [d if isinstance(d, Design) else load_design(d) for d in designs]
+    if not out:
+        raise DesignError("designs = []: give at least one design file")
+    seen: dict[str, int] = {}
+    uniq = []
+    for d in out:
+        n = seen.get(d.name, 0)
+        seen[d.name] = n + 1
+        uniq.append(d if n == 0 else Design(values=d.values, given=d.given, source=d.source, name=f"{d.name}-{n + 1}"))
+    return uniq
+
+
+def build_report(design_paths_or_designs, out_dir, quick: bool = False, progress: bool = True,
+                 sections: list | None = None, background: bool = True) -> ReportResult:
+    """Build the comparison report of one or more designs.
+
+    Parameters
+    ----------
+    design_paths_or_designs : path, Design, or a list of them
+        The designs (TOML paths or :class:`Design` objects); the first is
+        the reference for single numbers such as ``critical.<kind>.analytic``.
+    out_dir : path
+        The report directory; replaced atomically when the build succeeds.
+    quick : bool
+        Coarser sweeps (fewer offsets and masses); the designs' own runs are unchanged.
+    progress : bool
+        Show a progress bar on stderr (only when it is a terminal).
+    sections : list of callables, optional
+        Section builders (default :data:`SECTIONS`).
+    background : bool
+        Run the long jobs of :data:`PREFETCH` (the tuning) in a worker
+        process alongside the sections (default); ``False`` runs them inline.
+
+    Returns
+    -------
+    ReportResult
+
+    Raises
+    ------
+    DesignError
+        A design cannot be read (nothing is written).
+    SimulationError
+        A design's own run failed (the previous report is left untouched).
+    """
+    t0 = time.perf_counter()
+    designs = _load(design_paths_or_designs)
+    secs = list(SECTIONS if sections is None else sections)
+    built: list[Section] = []
+    timing: dict[str, float] = {}
+    with Progress(len(secs), "report", enabled=None if progress else False) as p, \
+            _background(background and sections is None) as ex:
+        ctx = ReportContext(designs, quick, p)
+        ctx.executor = ex
+        for job in PREFETCH:
+            job(ctx)
+        # evaluation order: deferred sections (they wait for background jobs) after the others, the last
+        # section (findings) at the end; the report shows them in the order given
+        last = secs[-1:] if secs and secs[-1] is section_findings else []
+        body = [b for b in secs if b not in last]
+        order = [b for b in body if not getattr(b, "deferred", False)] \
+            + [b for b in body if getattr(b, "deferred", False)] + last
+        done: dict = {}
+        for build in order:
+            ts = time.perf_counter()
+            p.update(0, note=(build.__doc__ or build.__name__).strip().splitlines()[0][:60])
+            if build in last:   # findings in the order the sections are shown
+                ctx.findings = [f for b in body for f in done[b].findings]
+            s = build(ctx)
+            merge_data(ctx.data, s.data)
+            ctx.findings += s.findings
+            done[build] = s
+            timing[s.key] = time.perf_counter() - ts
+            p.update(1, note=f"{s.title} done")
+        built = [done[b] for b in secs]
+        p.update(0, note="writing")
+        names = ", ".join(d.name for d in designs)
+        title = f"safegrasp report: {names}"
+        intro = [Text(f"Designs: {', '.join(f'`{d.name}`' + (f' ({d.source})' if d.source else '') for d in designs)}."
+                      f" Generated by safegrasp {__version__}"
+                      + (" in quick mode (coarser sweeps; the designs' own runs are exact)." if quick else ".")
+                      + " Units are SI unless a column says otherwise; `N` is the normal force of one jaw. Every "
+                        "number shown is in `data.json`.")]
+        data = {"safegrasp_version": __version__, "quick": quick,
+                "sections": [{"key": s.key, "title": s.title} for s in built]}
+        merge_data(data, ctx.data)
+        data["runs"] = ctx.runs
+        data["findings"] = [f.sentence for f in ctx.findings]
+        data = jsonable(data)
+        md = render_markdown(title, intro, built)
+        page = render_html(title, intro, built, ctx.figures)
+        files = []
+        with atomic_directory(out_dir) as tmp:
+            for f in ctx.figures.values():
+                atomic_write_bytes(tmp / "figures" / f"{f.name}.png", f.png)
+                atomic_write_text(tmp / "figures" / f"{f.name}.svg", f.svg)
+                files += [f"figures/{f.name}.png", f"figures/{f.name}.svg"]
+            atomic_write_text(tmp / "index.html", page)
+            atomic_write_text(tmp / "report.md", md)
+            atomic_write_json(tmp / "data.json", data)
+            files = ["index.html", "report.md", "data.json"] + files
+    return ReportResult(out_dir=Path(out_dir), files=files, data=data, sections=[s.title for s in built],
+                        seconds=time.perf_counter() - t0, section_seconds=timing, quick=quick)

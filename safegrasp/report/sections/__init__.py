@@ -1,0 +1,1 @@
+"""Report sections, one module each: ``section_<name>(ctx) -> Section``."""

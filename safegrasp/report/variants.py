@@ -1,0 +1,130 @@
+"""What the report compares: controller variants, the closed forms beside the runs, slip episodes.
+
+The closed forms are :mod:`safegrasp.physics.closed_form` evaluated at the
+run's final acceleration (the one a settled grip must hold); the variants
+are the three controllers on one design; the slip episodes and windows pick
+what the history figures zoom into.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..design.design import Design
+from ..design.motion import final_acceleration, motion_segments
+from ..physics import closed_form
+from ..physics.contact import TRANSLATIONAL_SLIP
+from ..physics.controllers import PAPER_GAINS
+
+__all__ = ["CONSTANT_FACTOR", "claim_design", "settled", "need", "final_critical_offset",
+           "final_critical_mass", "constant_grip_force", "variant", "variants", "ramp_closed_form", "slip_episodes",
+           "windows"]
+
+#: The constant grip compared with the feedback laws holds this times N_min(c nominal).
+CONSTANT_FACTOR = 1.05
+
+
+def claim_design(designs) -> Design | None:
+    """The design the paper's claims are set against: the first with the paper's law (``force``)."""
+    return next((d for d in designs if d.controller.kind == "force"), None)
+
+
+def need(design: Design, c: float | None = None, m: float | None = None) -> float:
+    """``N_min`` at the run's final acceleration (N, one jaw), at offset ``c`` and mass ``m``."""
+    return closed_form.need(design.values, c, m, final_acceleration(design))
+
+
+def settled(design: Design, c: float | None = None, m: float | None = None) -> float:
+    """Settled normal force of the design's controller at the run's final acceleration (N)."""
+    return closed_form.settled_normal_force(design.values, c, m, final_acceleration(design))
+
+
+def final_critical_offset(design: Design, m: float | None = None) -> tuple[float | None, str]:
+    """:func:`~safegrasp.physics.closed_form.settled_critical_offset` at the run's final acceleration."""
+    return closed_form.settled_critical_offset(design.values, final_acceleration(design), m)
+
+
+def final_critical_mass(design: Design, c: float) -> float | None:
+    """:func:`~safegrasp.physics.closed_form.settled_critical_mass` at the run's final acceleration."""
+    return closed_form.settled_critical_mass(design.values, c, final_acceleration(design))
+
+
+def constant_grip_force(design: Design) -> float:
+    """The constant grip compared with the feedback laws: the design's, else ``CONSTANT_FACTOR*N_min(c)``."""
+    if design.controller.kind == "constant":
+        return float(design.controller.normal_force)
+    return CONSTANT_FACTOR * need(design)
+
+
+def variant(design: Design, kind: str) -> tuple[Design, dict]:
+    """The design with the controller ``kind`` (same gains; paper gains if it has none)."""
+    if kind == design.controller.kind:
+        return design, {}
+    ov = {"controller.kind": kind}
+    if kind == "constant":
+        ov["controller.normal_force"] = constant_grip_force(design)
+    else:
+        for g in ("k_N", "k_mu", "v"):
+            if design.get(f"controller.{g}") is None:
+                ov[f"controller.{g}"] = PAPER_GAINS[g]
+    return design.replace(ov), ov
+
+
+def variants(design: Design) -> list[tuple[str, Design, dict]]:
+    """``(kind, design, overrides)`` for the three controllers, the design's own first."""
+    kinds = [design.controller.kind] + [k for k in ("force", "limit_surface", "constant")
+                                        if k != design.controller.kind]
+    return [(k, *variant(design, k)) for k in kinds]
+
+
+def ramp_closed_form(design: Design) -> dict | None:
+    """Ramp from rest, ``c = 0`` (docs/physics.md section 5): stop time, force and slip; None if it does not apply.
+
+    It applies while the jaws are still and the law closes at exactly ``v``
+    in translational slip: a feedback law with ``k_mu = 1``, first touch at
+    ``N = 0``, no actuator limit or lag, no sensor filter.
+    """
+    cn, act, ct, o = design.controller, design.actuator, design.contact, design.object
+    if cn.kind == "constant" or cn.k_mu != 1.0 or design.sensor.cutoff > 0:
+        return None
+    if (act.initial_normal_force or 0.0) > 0 or act.time_constant > 0 or (act.max_speed or math.inf) < cn.v:
+        return None
+    g = design.sim.gravity
+    t_s = o.mass * g / (ct.friction * ct.stiffness * cn.v)
+    ts, vs, acc = motion_segments(design)
+    still_until = next((t for t, v, a in zip(ts[1:], vs[1:], acc[1:]) if v != 0 or a != 0), math.inf)
+    if acc[0] != 0 or still_until <= t_s:
+        return None
+    return {"t_s": t_s, "kv": ct.stiffness * cn.v, "N_at_stop": ct.stiffness * cn.v * t_s,
+            "slip": g * t_s ** 2 / 6}
+
+
+def slip_episodes(t, mode, max_n: int = 3) -> list[tuple[int, int]]:
+    """Row ranges ``[i0, i1)`` of sliding (translational or rotational slip), short gaps merged."""
+    sl = np.asarray(mode) >= TRANSLATIONAL_SLIP
+    if not sl.any():
+        return []
+    d = np.diff(np.concatenate([[0], sl.astype(int), [0]]))
+    starts, stops = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    gap = max(2, int(0.01 * len(t)))
+    eps = [[int(starts[0]), int(stops[0])]]
+    for a, b in zip(starts[1:], stops[1:]):
+        if a - eps[-1][1] <= gap:
+            eps[-1][1] = int(b)
+        else:
+            eps.append([int(a), int(b)])
+    return [tuple(e) for e in eps[:max_n]]
+
+
+def windows(t, episodes):
+    """Time windows (s) of a history figure: the whole run, then a zoom on each finite slip episode."""
+    T = float(t[-1])
+    wins = [(0.0, T)]
+    for i0, i1 in episodes:
+        t0, t1 = float(t[i0]), float(t[min(i1, len(t) - 1)])
+        L = max(t1 - t0, 20 * (t[1] - t[0]) if len(t) > 1 else 0.0)
+        w = (max(0.0, t0 - 0.1 * L - 0.002 * T), min(T, t1 + 0.5 * L + 0.002 * T))
+        if i1 < len(t) and w[1] - w[0] < 0.5 * T:
+            wins.append(w)
+    return wins

@@ -1,0 +1,434 @@
+"""Many exact closed-loop simulations at once.
+
+:func:`simulate_batch` steps a batch of scenarios -- one design with some
+keys set per scenario, e.g. ``{"object.com_offset": c, "controller.normal_force": N}``
+-- with exactly the compiled kernel of the single simulator
+(:func:`safegrasp.kernel.run`), called scenario by scenario from one
+compiled loop (spread over the cores with ``numba.prange``).  Nothing is
+re-implemented, so every scenario's summary is the one
+:func:`safegrasp.simulate` reports for the same design, bit for bit.
+
+Scenario values are validated like a design: a value that
+``design.replace({key: value})`` would refuse raises :class:`DesignError`
+with one line naming the key, the scenario, the value and what is allowed.
+Keys that enter the parameter vector directly (mass, inertia, offset, width,
+friction, stiffness, gains, constant force, actuator limits, stop limits,
+gravity) are checked and packed with array operations; any other key
+(``sim.dt``, ``controller.rate``, ``motion.*``, ``estimator.kind`` ...) goes
+through ``design.replace`` per scenario (about 0.1 ms each).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+from numba import njit, prange
+
+from .. import status as st
+from ..design.design import Design
+from ..design.schema import SCHEMA, coerce, format_value, split_key
+from ..errors import DesignError
+from ..physics.contact import MODES
+from ..util import jitcache
+from . import kernel
+from .simulate import summary_from_vector
+
+__all__ = ["simulate_batch", "check_scenarios", "BatchResult", "FAST_KEYS", "STOP_CODES", "TABLE_COLUMNS"]
+
+#: Design keys that map one-to-one onto an entry of the kernel's parameter
+#: vector (:data:`safegrasp.kernel.P_FIELDS`); they are packed without
+#: rebuilding a design per scenario.
+FAST_KEYS = {
+    "object.mass": "m", "object.inertia": "I", "object.com_offset": "c", "contact.width": "b",
+    "contact.friction": "mu", "contact.stiffness": "k", "sim.gravity": "g", "controller.k_N": "k_N",
+    "controller.k_mu": "k_mu", "controller.v": "v", "controller.normal_force": "normal_force",
+    "sim.max_slip": "max_slip", "sim.max_rotation": "max_rotation", "sim.incipient_tol": "tol",
+    "actuator.initial_normal_force": "N0", "actuator.max_speed": "max_speed",
+    "actuator.time_constant": "tau",
+}
+_PI = {k: i for i, k in enumerate(kernel.P_FIELDS)}
+_SI = {k: i for i, k in enumerate(kernel.S_FIELDS)}
+_NH = len(kernel.H_FIELDS)
+
+#: The summary columns of :meth:`BatchResult.table`, in order (after ``scenario`` and the varied keys).
+TABLE_COLUMNS = (("held", "final_normal_force", "peak_normal_force", "mean_normal_force", "rms_normal_force",
+                  "slip", "rotation", "max_abs_slip", "max_abs_rotation", "settle_time", "final_mode")
+                 + tuple(f"mode_time.{m}" for m in MODES)
+                 + ("final_mu_hat", "final_friction", "final_moment", "slip_events", "duration", "steps",
+                    "status", "stopped"))
+
+#: Why a scenario stopped early, as stored in :attr:`BatchResult.stop_reason`.
+STOP_CODES = ("none", "slip", "rotation", "non-finite")
+
+
+# --------------------------------------------------------------------------
+# the compiled loops over scenarios (each calls kernel.run unchanged)
+# --------------------------------------------------------------------------
+
+@njit(cache=True, nogil=True)
+def _run_serial(P, Q, seg_t, seg_v, seg_a, seg_n, S):
+    H = np.empty((_NH, 0))
+    none = np.empty(0)
+    for i in range(P.shape[0]):
+        L = seg_n[i]
+        kernel.run(P[i], Q[i], seg_t[i, :L], seg_v[i, :L], seg_a[i, :L], none, False, H, S[i])
+
+
+# the same loop again: parallel=True is a compile-time flag, and one function compiled both ways would
+# share one entry of numba's on-disk cache
+@njit(cache=True, nogil=True, parallel=True)
+def _run_parallel(P, Q, seg_t, seg_v, seg_a, seg_n, S):
+    H = np.empty((_NH, 0))
+    none = np.empty(0)
+    for i in prange(P.shape[0]):
+        L = seg_n[i]
+        kernel.run(P[i], Q[i], seg_t[i, :L], seg_v[i, :L], seg_a[i, :L], none, False, H, S[i])
+
+
+# numba caches per file; the loops embed stepping/contact/controllers code
+jitcache.refresh(__name__)
+
+
+# --------------------------------------------------------------------------
+# validation and packing
+# --------------------------------------------------------------------------
+
+def _scenario_error(key: str, i: int, value: Any, allowed: str) -> DesignError:
+    return DesignError(f"{key} = {format_value(value)} (scenario {i}): {allowed}")
+
+
+def _reindex(e: DesignError, key: str, i: int) -> DesignError:
+    """Put the scenario index into a design error ``key = value: allowed``."""
+    msg = str(e)
+    head, sep, tail = msg.partition(": ")
+    return DesignError(f"{head} (scenario {i}){sep}{tail}" if sep else f"{msg} (scenario {i})")
+
+
+def _as_columns(scenarios: Mapping[str, Any]) -> tuple[int, dict]:
+    if not isinstance(scenarios, Mapping) or not scenarios:
+        raise DesignError(f"scenarios = {scenarios!r:.60}: must be a non-empty mapping "
+                          '{"section.key": array, ...}, e.g. {"object.com_offset": [0.0, 0.002]}')
+    cols, n = {}, None
+    for key, v in scenarios.items():
+        if np.ndim(v) == 0:
+            split_key(key, _python_value(v))
+        else:
+            split_key(key)
+        a = np.asarray(v)
+        if a.ndim > 1 and FAST_KEYS.get(key) is not None:
+            raise DesignError(f"{key} = array of shape {a.shape}: must be one value per scenario (1-D)")
+        cols[key] = a
+        if a.ndim >= 1:
+            if n is not None and len(a) != n:
+                lens = ", ".join(f"{k}: {len(x)}" for k, x in cols.items() if x.ndim >= 1)
+                raise DesignError(f"scenarios = ({lens}): every key needs the same number of values "
+                                  "(or a single value for all scenarios)")
+            n = len(a)
+    if n is None:
+        n = 1
+    if n == 0:
+        raise DesignError("scenarios = (0 values): need at least one scenario")
+    return n, cols
+
+
+def _check_fast(key: str, a: np.ndarray, n: int) -> np.ndarray:
+    """Validate a numeric column exactly like :func:`safegrasp.design.schema.coerce`; return float64 (n,)."""
+    f = SCHEMA[key.split(".")[0]][key.split(".")[1]]
+    if a.dtype.kind not in "iuf":
+        bad = next((i for i, x in enumerate(np.atleast_1d(a))
+                    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.number))), 0)
+        x = np.atleast_1d(a)[bad]
+        raise _scenario_error(key, bad, x.item() if hasattr(x, "item") else x,
+                              f"must be a finite number ({f.unit})")
+    x = np.broadcast_to(a.astype(np.float64), (n,))
+    bad = np.flatnonzero(~np.isfinite(x))
+    if bad.size:
+        raise _scenario_error(key, int(bad[0]), float(x[bad[0]]), f"must be a finite number ({f.unit})")
+    # the schema's checks are scalar predicates: apply them once per distinct value
+    uniq, first = np.unique(x, return_index=True)
+    for u, i in zip(uniq, first):
+        try:
+            coerce(key, f, float(u))
+        except DesignError as e:
+            raise _reindex(e, key, int(i)) from None
+    return np.ascontiguousarray(x)
+
+
+def _cross_check_fast(design: Design, P: np.ndarray, varied: set) -> None:
+    """The cross-key rules of a design that involve packed keys (vectorised)."""
+    c, b = P[:, _PI["c"]], P[:, _PI["b"]]
+    bad = np.flatnonzero(~(np.abs(c) < b / 2))
+    if bad.size:
+        i = int(bad[0])
+        raise _scenario_error("object.com_offset", i, float(c[i]),
+                              f"must satisfy |com_offset| < width/2 = {b[i] / 2:g} m")
+    cr = design.get("uncertainty.com_offset")
+    if cr is not None and "contact.width" in varied:
+        bad = np.flatnonzero(~((abs(cr[0]) < b / 2) & (abs(cr[1]) < b / 2)))
+        if bad.size:
+            i = int(bad[0])
+            raise _scenario_error("uncertainty.com_offset", i, cr,
+                                  f"both ends must satisfy |c| < width/2 = {b[i] / 2:g} m")
+    has_limit = design.get("actuator.max_speed") is not None or "actuator.max_speed" in varied
+    if has_limit and design.controller.kind != "constant" and varied & {"controller.v", "actuator.max_speed"}:
+        v, vm = P[:, _PI["v"]], P[:, _PI["max_speed"]]
+        bad = np.flatnonzero(v > vm)
+        if bad.size:
+            i = int(bad[0])
+            raise _scenario_error("controller.v", i, float(v[i]), f"must be <= actuator.max_speed = {vm[i]:g} m/s")
+
+
+def _python_value(x):
+    return x.item() if isinstance(x, np.generic) else (x.tolist() if isinstance(x, np.ndarray) else x)
+
+
+def _pack_batch(design: Design, n: int, cols: dict):
+    """Kernel inputs for every scenario: P (n, nP), Q (n, 4), padded segments, per-scenario sim limits."""
+    fast = all(k in FAST_KEYS for k in cols)
+    if fast:
+        P0, Q0, seg = kernel.pack(design)
+        P = np.tile(P0, (n, 1))
+        for key, a in cols.items():
+            P[:, _PI[FAST_KEYS[key]]] = _check_fast(key, a, n)
+        _cross_check_fast(design, P, set(cols))
+        Q = np.tile(Q0, (n, 1))
+        L = seg[0].size
+        seg_t, seg_v, seg_a = (np.tile(s, (n, 1)) for s in seg)
+        seg_n = np.full(n, L, dtype=np.int64)
+        h = np.full(n, design.sim.dt)
+        return P, Q, seg_t, seg_v, seg_a, seg_n, h
+    # general keys: build (and so validate) each scenario's design
+    lists = {}
+    for key, a in cols.items():
+        lists[key] = [_python_value(a)] * n if a.ndim == 0 else [_python_value(x) for x in a]
+    packs = []
+    for i in range(n):
+        try:
+            d = design.replace({k: lists[k][i] for k in lists})
+        except DesignError as e:
+            raise DesignError(f"{e} (scenario {i})") from None
+        packs.append(kernel.pack(d) + (d.sim.dt,))
+    L = max(p[2][0].size for p in packs)
+    P = np.stack([p[0] for p in packs])
+    Q = np.stack([p[1] for p in packs])
+    seg_t, seg_v, seg_a = (np.zeros((n, L)) for _ in range(3))
+    seg_n = np.empty(n, dtype=np.int64)
+    for i, p in enumerate(packs):
+        m = p[2][0].size
+        seg_n[i] = m
+        seg_t[i, :m], seg_v[i, :m], seg_a[i, :m] = p[2]
+    h = np.array([p[3] for p in packs])
+    return P, Q, seg_t, seg_v, seg_a, seg_n, h
+
+
+# --------------------------------------------------------------------------
+# result
+# --------------------------------------------------------------------------
+
+@dataclass
+class BatchResult:
+    """Summaries of a batch of exact simulations, one array entry per scenario.
+
+    The arrays are the fields of :meth:`safegrasp.SimulationResult.summary`
+    (same names, same units; ``None`` there is ``nan`` here); the raw kernel
+    summaries are in ``S`` (columns :data:`safegrasp.kernel.S_FIELDS`).
+
+    Attributes
+    ----------
+    design : Design
+        The base design.
+    scenarios : dict of str to ndarray
+        The values set per scenario (``n`` each).
+    held : ndarray of bool
+        Ends in stick (zero relative twist) and was not stopped.
+    final_normal_force, peak_normal_force, mean_normal_force, rms_normal_force : ndarray
+        Normal force of one jaw (N).
+    slip, rotation : ndarray
+        Final relative CoM displacement (m, up +) and rotation (rad).
+    max_abs_slip, max_abs_rotation : ndarray
+        Largest magnitudes over the run (m, rad).
+    settle_time : ndarray
+        Time after which the object stays in stick (s); ``nan`` unless held.
+    final_mode : ndarray of int
+        Index into :data:`safegrasp.physics.contact.MODES`.
+    mode_time : ndarray, shape (n, 5)
+        Time spent in each mode (s), columns in the order of ``MODES``.
+    final_mu_hat, final_friction, final_moment : ndarray
+        Final estimate of mu, friction F (N) and moment M_o (N m) of one jaw.
+    slip_events : ndarray of int
+        How often the object slid again after having stuck (> 0: chattering).
+    duration : ndarray
+        Simulated time (s), shorter than ``sim.duration`` if stopped.
+    steps : ndarray of int
+    stop_reason : ndarray of int
+        Index into :data:`STOP_CODES` (``0``: ran to the end).
+    scenario_status : ndarray of int
+        Per scenario: ``0`` if every value stayed finite, ``1`` if not.
+    status : str
+        ``"completed"`` if every scenario stayed finite, else ``"nonfinite"``.
+    message : str
+        One line: how many scenarios held, stopped, became non-finite.
+    """
+    design: Design
+    scenarios: dict
+    S: np.ndarray = field(repr=False)
+    dt: np.ndarray = field(repr=False)
+    max_slip: np.ndarray = field(repr=False)
+    max_rotation: np.ndarray = field(repr=False)
+    held: np.ndarray = field(init=False)
+    final_normal_force: np.ndarray = field(init=False, repr=False)
+    peak_normal_force: np.ndarray = field(init=False, repr=False)
+    mean_normal_force: np.ndarray = field(init=False, repr=False)
+    rms_normal_force: np.ndarray = field(init=False, repr=False)
+    slip: np.ndarray = field(init=False, repr=False)
+    rotation: np.ndarray = field(init=False, repr=False)
+    max_abs_slip: np.ndarray = field(init=False, repr=False)
+    max_abs_rotation: np.ndarray = field(init=False, repr=False)
+    settle_time: np.ndarray = field(init=False, repr=False)
+    final_mode: np.ndarray = field(init=False, repr=False)
+    mode_time: np.ndarray = field(init=False, repr=False)
+    final_mu_hat: np.ndarray = field(init=False, repr=False)
+    final_friction: np.ndarray = field(init=False, repr=False)
+    final_moment: np.ndarray = field(init=False, repr=False)
+    slip_events: np.ndarray = field(init=False, repr=False)
+    duration: np.ndarray = field(init=False, repr=False)
+    steps: np.ndarray = field(init=False, repr=False)
+    stop_reason: np.ndarray = field(init=False, repr=False)
+    scenario_status: np.ndarray = field(init=False, repr=False)
+    status: str = field(init=False)
+    message: str = field(init=False)
+
+    def __post_init__(self):
+        S, h = self.S, self.dt
+        col = lambda name: S[:, _SI[name]]  # noqa: E731
+        self.scenario_status = col("status").astype(np.int64)
+        stopped = col("stopped").astype(np.int64)
+        self.stop_reason = np.where(self.scenario_status != kernel.OK, 3, stopped)
+        self.final_mode = col("final_mode").astype(np.int64)
+        # exactly the rule of summary_from_vector: ends in a stick mode and was not stopped
+        self.held = (self.final_mode <= 2) & (self.stop_reason == 0)
+        self.steps = col("rows").astype(np.int64)
+        self.duration = self.steps * h
+        self.final_normal_force = col("final_N").copy()
+        self.peak_normal_force = col("peak_N").copy()
+        self.mean_normal_force = col("mean_N").copy()
+        self.rms_normal_force = np.sqrt(col("mean_N2"))
+        self.slip = col("slip").copy()
+        self.rotation = col("rotation").copy()
+        self.max_abs_slip = col("max_abs_slip").copy()
+        self.max_abs_rotation = col("max_abs_rotation").copy()
+        self.settle_time = np.where(self.held, col("last_slide_row") * h, np.nan)
+        counts = S[:, [_SI[k] for k in ("n_stick", "n_inc_trans", "n_inc_rot", "n_trans", "n_rot")]]
+        self.mode_time = counts * h[:, None]
+        self.final_mu_hat = col("final_mu_hat").copy()
+        self.final_friction = col("final_F").copy()
+        self.final_moment = col("final_M_o").copy()
+        self.slip_events = col("slip_events").astype(np.int64)
+        bad = int(np.sum(self.scenario_status != kernel.OK))
+        self.status = st.NONFINITE if bad else st.COMPLETED
+        n = len(self.held)
+        self.message = (f"{int(self.held.sum())} of {n} scenarios held, {int(np.sum(self.stop_reason == 1))} stopped "
+                        f"on slip, {int(np.sum(self.stop_reason == 2))} on rotation, {bad} became non-finite")
+
+    @property
+    def success(self) -> bool:
+        """Every scenario stayed finite (whether they held is in :attr:`held`)."""
+        return st.is_success(self.status)
+
+    def __len__(self) -> int:
+        return self.S.shape[0]
+
+    @property
+    def final_mode_label(self) -> list[str]:
+        return [MODES[i] for i in self.final_mode]
+
+    def summaries(self) -> list[dict]:
+        """Each scenario's summary dict, exactly as :meth:`SimulationResult.summary` gives it."""
+        out = []
+        for i in range(len(self)):
+            s = summary_from_vector(self.S[i], float(self.dt[i]), float(self.max_slip[i]),
+                                    float(self.max_rotation[i]))
+            s["open_loop"] = False
+            out.append(s)
+        return out
+
+    def table(self) -> dict[str, np.ndarray]:
+        """Every scenario's values and summary fields as columns (for tables and plots).
+
+        Columns: ``scenario``, the varied keys, then the summary fields;
+        ``mode_time`` is split into ``mode_time.<mode>``; ``final_mode`` and
+        ``stopped`` (one of :data:`STOP_CODES`) are strings.
+        """
+        n = len(self)
+        cols: dict[str, np.ndarray] = {"scenario": np.arange(n, dtype=np.int64)}
+        for k, v in self.scenarios.items():
+            cols[k] = np.broadcast_to(v, (n,)) if np.ndim(v) == 0 else np.asarray(v)
+        for k in TABLE_COLUMNS:
+            if k == "final_mode":
+                cols[k] = np.array(self.final_mode_label, dtype=object)
+            elif k == "status":
+                cols[k] = self.scenario_status
+            elif k == "stopped":
+                cols[k] = np.array([STOP_CODES[i] for i in self.stop_reason], dtype=object)
+            elif k.startswith("mode_time."):
+                cols[k] = self.mode_time[:, MODES.index(k.split(".", 1)[1])]
+            else:
+                cols[k] = getattr(self, k)
+        return cols
+
+    def summary(self) -> dict:
+        """Batch totals: ``scenarios``, ``held`` (count), ``held_fraction``, ``stopped`` counts."""
+        n = len(self)
+        return {"scenarios": n, "held": int(self.held.sum()), "held_fraction": float(self.held.mean()),
+                "stopped": {c: int((self.stop_reason == j).sum()) for j, c in enumerate(STOP_CODES) if j},
+                "keys": list(self.scenarios)}
+
+
+def check_scenarios(design: Design, scenarios: Mapping[str, Any]) -> int:
+    """Validate scenarios as :func:`simulate_batch` does, without simulating; returns their number."""
+    if not isinstance(design, Design):
+        raise DesignError(f"design = {type(design).__name__}: must be a Design (safegrasp.load_design)")
+    n, cols = _as_columns(scenarios)
+    _pack_batch(design, n, cols)
+    return n
+
+
+def simulate_batch(design: Design, scenarios: Mapping[str, Any], parallel: bool = True) -> BatchResult:
+    """Simulate many variants of a design exactly, in one compiled loop.
+
+    Parameters
+    ----------
+    design : Design
+        The base design; every key not set per scenario keeps its value.
+    scenarios : mapping of str to array_like
+        ``{"section.key": values}``; every array has one value per scenario
+        (all the same length ``n``), a scalar applies to all.  Values are
+        validated like a design's.
+    parallel : bool
+        Spread the scenarios over the cores (``numba.prange``).  Use
+        ``False`` inside worker processes/threads that already run in
+        parallel.
+
+    Returns
+    -------
+    BatchResult
+        ``result.summaries()[i]`` equals ``simulate(design.replace(scenario
+        i)).summary()``.  A scenario whose state became non-finite does not
+        raise (as :func:`safegrasp.simulate` does) but is reported with
+        ``status = 1``, ``stop_reason = 3``, not held.
+
+    Raises
+    ------
+    DesignError
+        A key or value that a design would refuse (one line: key, scenario,
+        value, what is allowed).
+    """
+    if not isinstance(design, Design):
+        raise DesignError(f"design = {type(design).__name__}: must be a Design (safegrasp.load_design)")
+    n, cols = _as_columns(scenarios)
+    P, Q, seg_t, seg_v, seg_a, seg_n, h = _pack_batch(design, n, cols)
+    S = np.zeros((n, len(kernel.S_FIELDS)))
+    (_run_parallel if parallel and n > 1 else _run_serial)(P, Q, seg_t, seg_v, seg_a, seg_n, S)
+    return BatchResult(design=design, scenarios={k: (v if v.ndim else v[()]) for k, v in cols.items()}, S=S,
+                       dt=h, max_slip=P[:, _PI["max_slip"]].copy(), max_rotation=P[:, _PI["max_rotation"]].copy())

@@ -1,0 +1,239 @@
+"""Exact closed-loop simulation of a grasp through all five friction modes.
+
+:func:`simulate` steps a design with the closed-form proximal step of
+docs/physics.md section 3 (no regularisation: in stick the relative twist is
+exactly zero) together with the jaws, the controller and its estimator.  It
+returns a :class:`SimulationResult` of time histories, in the manner of
+``scipy.integrate.solve_ivp``.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import status as st
+from ..design.design import Design
+from ..errors import DesignError, SimulationError
+from ..physics.contact import MODES
+from ..util.io import atomic_write_text, write_csv
+from . import kernel
+
+__all__ = ["simulate", "SimulationResult", "summary_from_vector", "normal_force_schedule"]
+
+
+def summary_from_vector(S, h: float, max_slip: float, max_rotation: float) -> dict:
+    """The JSON-serialisable summary dict from a kernel summary vector ``S``.
+
+    Shared by :class:`SimulationResult` and the batch simulator so that both
+    report exactly the same fields.
+    """
+    f = {k: float(S[i]) for i, k in enumerate(kernel.S_FIELDS)}
+    rows = int(f["rows"])
+    stopped_code = int(f["stopped"])
+    final_mode = MODES[int(f["final_mode"])]
+    t_end = rows * h
+    stopped = None
+    if int(f["status"]) == kernel.NONFINITE:
+        stopped = f"non-finite state at t = {t_end:.6g} s"
+    elif stopped_code == kernel.STOP_SLIP:
+        stopped = f"|slip| exceeded sim.max_slip = {max_slip:g} m at t = {t_end:.6g} s"
+    elif stopped_code == kernel.STOP_ROTATION:
+        stopped = f"|rotation| exceeded sim.max_rotation = {max_rotation:g} rad at t = {t_end:.6g} s"
+    in_stick = final_mode in MODES[:3]
+    held = bool(in_stick and stopped is None)
+    counts = [f["n_stick"], f["n_inc_trans"], f["n_inc_rot"], f["n_trans"], f["n_rot"]]
+    return {
+        "held": held,
+        "final_normal_force": f["final_N"],
+        "peak_normal_force": f["peak_N"],
+        "mean_normal_force": f["mean_N"],
+        "rms_normal_force": math.sqrt(f["mean_N2"]),
+        "slip": f["slip"],
+        "rotation": f["rotation"],
+        "max_abs_slip": f["max_abs_slip"],
+        "max_abs_rotation": f["max_abs_rotation"],
+        "settle_time": (f["last_slide_row"] * h) if held else None,
+        "final_mode": final_mode,
+        "mode_time": {m: c * h for m, c in zip(MODES, counts)},
+        "final_mu_hat": f["final_mu_hat"],
+        "final_friction": f["final_F"],
+        "final_moment": f["final_M_o"],
+        "slip_events": int(f["slip_events"]),
+        "duration": t_end,
+        "steps": rows,
+        "stopped": stopped,
+    }
+
+
+@dataclass
+class SimulationResult:
+    """Time histories of one closed-loop run.
+
+    Rows are the steps ``i = 1..n`` at ``t_i = i*dt``; the contact
+    quantities of a row belong together (``(F, M_o)`` is in the limit set of
+    ``N`` of the same row).
+
+    Attributes
+    ----------
+    t : ndarray
+        Time (s).
+    N : ndarray
+        Normal force of one jaw (N).
+    F, M_o : ndarray
+        Friction of one jaw on the object: resultant (N, up positive) and
+        moment about the line midpoint ``o`` (N m).
+    w, om : ndarray
+        Relative twist: CoM velocity (m/s, up positive) and angular velocity
+        (rad/s) of the object relative to the jaws.
+    slip, rotation : ndarray
+        Relative CoM displacement (m, up positive) and rotation (rad).
+    x : ndarray
+        Jaw closing displacement from first touch (m).
+    mu_hat : ndarray
+        Controller's friction-coefficient estimate.
+    mode : ndarray of int
+        Friction mode, an index into :data:`safegrasp.physics.contact.MODES`.
+    jaw_velocity : ndarray
+        Jaw (gripper) velocity, up positive (m/s).
+    command : ndarray
+        Held closing-speed command of the controller (m/s).
+    status : str
+        ``"completed"`` (ran to ``sim.duration``) or ``"stopped"`` (ended
+        early by ``sim.max_slip`` or ``sim.max_rotation``); a run whose state
+        becomes non-finite raises :class:`~safegrasp.errors.SimulationError`
+        instead.
+    message : str
+        What happened, in one line.
+    """
+    design: Design
+    t: np.ndarray
+    N: np.ndarray
+    F: np.ndarray
+    M_o: np.ndarray
+    w: np.ndarray
+    om: np.ndarray
+    slip: np.ndarray
+    rotation: np.ndarray
+    x: np.ndarray
+    mu_hat: np.ndarray
+    mode: np.ndarray
+    jaw_velocity: np.ndarray
+    command: np.ndarray
+    status: str
+    message: str
+    summary_values: dict = field(repr=False, default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        """The simulation ran (completed or stopped by a limit); whether it held is in :meth:`summary`."""
+        return st.is_success(self.status)
+
+    @property
+    def modes(self) -> list[str]:
+        """Mode labels per row."""
+        return [MODES[i] for i in self.mode]
+
+    @property
+    def T(self) -> np.ndarray:
+        """Friction moment of one jaw about the CoM, ``M_o - c*F`` (N m)."""
+        return self.M_o - self.design.object.com_offset * self.F
+
+    def summary(self) -> dict:
+        """JSON-serialisable summary (what ``safegrasp simulate --json`` prints).
+
+        Keys: ``held`` (the run ends in stick, i.e. zero relative twist, and
+        was not stopped), ``final_normal_force``, ``peak_normal_force``,
+        ``mean_normal_force`` (N, one jaw), ``slip`` (m, signed, up +),
+        ``rotation`` (rad), ``settle_time`` (s after which the object stays in
+        stick to the end; ``None`` unless held), ``final_mode``,
+        ``mode_time`` (s in each of the five modes), ``stopped`` (``None`` or
+        why the run ended early), ``slip_events`` (how often the object
+        slid again after having stuck: > 0 reveals chattering, e.g. an
+        unstable sampled loop in a stick-slip limit cycle) and a few more.
+        """
+        return dict(self.summary_values)
+
+    def write(self, directory: str | Path) -> list[Path]:
+        """Write ``history.csv`` and ``summary.json`` into ``directory`` (atomically)."""
+        d = Path(directory)
+        d.mkdir(parents=True, exist_ok=True)
+        cols = {"t": self.t, "N": self.N, "F": self.F, "M_o": self.M_o, "w": self.w, "om": self.om,
+                "slip": self.slip, "rotation": self.rotation, "x": self.x, "mu_hat": self.mu_hat,
+                "jaw_velocity": self.jaw_velocity, "command": self.command}
+        p1 = write_csv(d / "history.csv", cols, extra={"mode": self.modes})
+        p2 = atomic_write_text(d / "summary.json", json.dumps(self.summary(), indent=2) + "\n")
+        return [p1, p2]
+
+
+def normal_force_schedule(design: Design, t, N) -> np.ndarray:
+    """A prescribed ``N(t)`` on the simulation rows ``t_i = i*dt, i = 1..n``.
+
+    ``N`` is interpolated linearly in ``t`` (held constant outside
+    ``[t[0], t[-1]]``).  Values must be finite and >= 0 (N, one jaw).
+    """
+    t = np.asarray(t, dtype=float)
+    N = np.asarray(N, dtype=float)
+    if t.ndim != 1 or t.shape != N.shape or t.size == 0:
+        raise DesignError(f"normal_force = (t, N) of shapes {t.shape}, {N.shape}: must be two equal-length "
+                          "1-D arrays")
+    if not (np.all(np.isfinite(N)) and np.all(N >= 0)) or np.any(np.diff(t) < 0):
+        raise DesignError("normal_force = (t, N): N must be finite and >= 0 and t non-decreasing")
+    rows = np.arange(1, design.sim.n_steps + 1) * design.sim.dt
+    return np.interp(rows, t, N)
+
+
+def simulate(design: Design, normal_force=None) -> SimulationResult:
+    """Simulate a design's closed loop exactly.
+
+    Parameters
+    ----------
+    design : Design
+        From :func:`safegrasp.load_design`.
+    normal_force : array_like or (t, N), optional
+        Replay a prescribed normal force open loop instead of the
+        controller: an array of one value per row (``n_steps`` values, N at
+        ``t_i = i*dt``), or a pair ``(t, N)`` interpolated linearly onto the
+        rows (:func:`normal_force_schedule`).
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    SimulationError
+        If a state became non-finite (for instance an unstable sampled loop
+        with an unlimited actuator).
+    """
+    P, Q, seg = kernel.pack(design)
+    n = int(Q[3])
+    sched = kernel.NO_SCHEDULE
+    if normal_force is not None:
+        if isinstance(normal_force, tuple) and len(normal_force) == 2:
+            sched = normal_force_schedule(design, *normal_force)
+        else:
+            sched = np.ascontiguousarray(normal_force, dtype=float)
+            if sched.shape != (n,) or not (np.all(np.isfinite(sched)) and np.all(sched >= 0)):
+                raise DesignError(f"normal_force = array of shape {sched.shape}: must hold {n} finite values "
+                                  ">= 0 (one per row t_i = i*dt), or be a pair (t, N)")
+    H = kernel.new_history(n)
+    S = kernel.new_summary()
+    rows = kernel.run(P, Q, seg[0], seg[1], seg[2], sched, True, H, S)
+    sim = design.sim
+    summ = summary_from_vector(S, sim.dt, sim.max_slip, sim.max_rotation)
+    summ["open_loop"] = normal_force is not None
+    if int(S[0]) != kernel.OK:
+        raise SimulationError(f"simulation of {design.name}: {summ['stopped']} "
+                              f"(N = {H[1, rows - 1]:.6g} N, slip = {H[6, rows - 1]:.6g} m)")
+    Hs = H[:, :rows]
+    msg = summ["stopped"] or (f"held in {summ['final_mode']}" if summ["held"]
+                              else f"still sliding ({summ['final_mode']}) at the end")
+    return SimulationResult(
+        design=design, t=Hs[0], N=Hs[1], F=Hs[2], M_o=Hs[3], w=Hs[4], om=Hs[5], slip=Hs[6],
+        rotation=Hs[7], x=Hs[8], mu_hat=Hs[9], mode=Hs[10].astype(np.int64), jaw_velocity=Hs[11],
+        command=Hs[12], status=st.STOPPED if summ["stopped"] else st.COMPLETED, message=msg,
+        summary_values=summ)

@@ -1,0 +1,57 @@
+"""Keep numba's on-disk cache honest across modules.
+
+numba keys a cached function on the source file it is defined in, but a
+compiled function carries the machine code of every jitted function it
+calls.  ``simulation.kernel.run`` embeds ``physics.contact.prox_step`` and the controller
+laws, so after an edit to ``contact.py`` alone the cached ``run`` would
+silently keep the old physics.  :func:`refresh` fingerprints the sources
+of every compiled module of the package and empties a module's cache index
+when the fingerprint changes.
+"""
+from __future__ import annotations
+
+import hashlib
+import sys
+from pathlib import Path
+
+__all__ = ["refresh", "fingerprint", "JIT_MODULES"]
+
+#: Modules of the package that hold cached numba functions.
+JIT_MODULES = ("physics/contact.py", "physics/controllers.py", "simulation/kernel.py", "simulation/batch.py")
+
+_PACKAGE = Path(__file__).resolve().parents[1]
+
+
+def fingerprint() -> str:
+    """SHA-1 of the numba version and the sources of :data:`JIT_MODULES`."""
+    import numba
+    h = hashlib.sha1(numba.__version__.encode())
+    for name in JIT_MODULES:
+        p = _PACKAGE / name
+        if p.exists():
+            h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+def refresh(module_name: str) -> None:
+    """Flush the cache of every dispatcher of ``module_name`` if the sources changed."""
+    from .io import atomic_write_text
+    mod = sys.modules[module_name]
+    stamp = fingerprint()
+    short = module_name.rsplit(".", 1)[-1]
+    for name, obj in list(vars(mod).items()):
+        cache = getattr(obj, "_cache", None)
+        where = getattr(cache, "cache_path", None)
+        if where is None or getattr(obj, "__module__", None) != module_name:
+            continue
+        f = Path(where) / f"{short}.{name}.deps"
+        try:
+            if f.read_text() == stamp:
+                continue
+        except OSError:
+            pass
+        cache.flush()
+        try:
+            atomic_write_text(f, stamp)
+        except OSError:  # read-only install: numba cannot cache there either
+            pass
