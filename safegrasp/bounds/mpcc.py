@@ -42,6 +42,7 @@ import numpy as np
 
 from ..physics import symbolic
 from ..util.cache import LRUCache
+from .requirement import trapezoid_weights
 
 __all__ = ["Mpcc", "get", "EPS"]
 
@@ -63,6 +64,36 @@ def get(n, K, kind, has_N0, has_rate, hold):
     """The cached problem of this structure (built on first use)."""
     key = (n, K, kind, has_N0, has_rate, hold)
     return _PROBLEMS.get(key, lambda: Mpcc(*key))
+
+
+def _exact_set_where_stuck(opti, Nt, Ft, Mt, Sm, sig):
+    """The exact line's rotated-cone limit set on the scaled wrench of the steps with ``sig = 1``.
+
+    Elsewhere the constraints are relaxed by a constant (``sig = 0``), so one
+    structure serves the relaxed homotopy and the exact polish.
+    """
+    off = 100 * (1 - sig)
+    opti.subject_to(Nt * (Nt - Sm) - Ft * Ft + off >= 0)
+    opti.subject_to(Nt - Sm + off >= 0)
+    opti.subject_to(Sm - Mt + off >= 0)
+    opti.subject_to(Sm + Mt + off >= 0)
+    opti.subject_to(opti.bounded(0, Sm, 10))
+
+
+def _set_objective(opti, zN, kind):
+    """Minimise the trapezoid mean, mean square or peak of the scaled ``N``; returns the peak variable or None."""
+    import casadi as ca
+    w = trapezoid_weights(zN.shape[1] - 1)
+    if kind == "mean":
+        opti.minimize(ca.mtimes(zN, w))
+        return None
+    if kind == "squared":
+        opti.minimize(ca.mtimes(zN * zN, w))
+        return None
+    tp = opti.variable()
+    opti.subject_to(zN <= tp)
+    opti.minimize(tp)
+    return tp
 
 
 class Mpcc:
@@ -119,15 +150,7 @@ class Mpcc:
         # In a stick step the resultant must also lie in the exact line's limit set (which the taxels'
         # set contains): a step that sticks in the model then sticks in the exact simulator too.
         # Active only where sig = 1 (the polish); elsewhere relaxed by a constant.
-        Nt = Z[4, 1:]
-        Ft = F / (mu * Ns)
-        Mt = (T + c * F) / (mu * Ns * b / 4)
-        off = 100 * (1 - sig)
-        opti.subject_to(Nt * (Nt - Sm) - Ft * Ft + off >= 0)
-        opti.subject_to(Nt - Sm + off >= 0)
-        opti.subject_to(Sm - Mt + off >= 0)
-        opti.subject_to(Sm + Mt + off >= 0)
-        opti.subject_to(opti.bounded(0, Sm, 10))
+        _exact_set_where_stuck(opti, Z[4, 1:], F / (mu * Ns), (T + c * F) / (mu * Ns * b / 4), Sm, sig)
         opti.subject_to(opti.bounded(-slip_tol / ys, Z[1, 1:], slip_tol / ys))
         opti.subject_to(opti.bounded(-rot_tol / ths, Z[3, 1:], rot_tol / ths))
         opti.subject_to(Z[4, :] >= 0)
@@ -138,19 +161,7 @@ class Mpcc:
         if has_rate:
             self.vmax = opti.parameter()
             opti.subject_to(opti.bounded(-self.vmax / us, Un, self.vmax / us))
-        w = np.full(n + 1, 1.0 / n)
-        w[[0, -1]] *= 0.5
-        zN = Z[4, :]
-        self.tp = None
-        if kind == "mean":
-            obj = ca.mtimes(zN, w)
-        elif kind == "squared":
-            obj = ca.mtimes(zN * zN, w)
-        else:
-            self.tp = opti.variable()
-            opti.subject_to(zN <= self.tp)
-            obj = self.tp
-        opti.minimize(obj)
+        self.tp = _set_objective(opti, Z[4, :], kind)
         opti.solver("ipopt", {"expand": True, "print_time": False, "error_on_fail": False,
                               "detect_simple_bounds": True}, dict(_IPOPT))
         self.opti = opti

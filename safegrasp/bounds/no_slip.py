@@ -85,7 +85,7 @@ def bounded_scenario(design: Design, robust: bool) -> dict:
 # --------------------------------------------------------------------------
 
 @dataclass
-class TrajectoryBound:
+class TrajectoryBound(st.ResultStatus):
     """A no-slip trajectory lower bound.
 
     Attributes
@@ -137,9 +137,15 @@ class TrajectoryBound:
     excluded: list = field(default_factory=list)
     solver_status: str = ""
 
+    @property
+    def message(self) -> str:
+        """One line: the bound, the solver and how it ended."""
+        return (f"{self.objective_kind} no-slip bound {self.objective:.6g} (mean {self.mean_normal_force:.6g} N, peak "
+                f"{self.peak_normal_force:.6g} N) by {self.solver}: {self.solver_status}, {self.iterations} iterations")
+
     def summary(self) -> dict:
         """JSON-serialisable summary (the CLI's ``trajectory`` object)."""
-        return {"objective": float(self.objective), "objective_kind": self.objective_kind,
+        return {"message": self.message, "objective": float(self.objective), "objective_kind": self.objective_kind,
                 "mean_normal_force": float(self.mean_normal_force),
                 "peak_normal_force": float(self.peak_normal_force), "status": self.status,
                 "solver": self.solver, "solver_status": self.solver_status, "solve_time": float(self.solve_time),
@@ -224,7 +230,7 @@ def no_slip_bound(design: Design, solver: str = "cvxpy", objective: str | None =
         N, it, sstat = solvers.solve_casadi(kind, p, max_iter)
     return TrajectoryBound(
         t=t, N=N, requirement=r, objective=objective_value(N, kind), objective_kind=kind,
-        mean_normal_force=objective_value(N, "mean"), peak_normal_force=float(np.max(N)), status="optimal",
+        mean_normal_force=objective_value(N, "mean"), peak_normal_force=float(np.max(N)), status=st.OPTIMAL,
         solver=solver, solve_time=time.perf_counter() - t0, iterations=int(it), scenario=sc, robust=robust,
         rate=rate, excluded=info["impulse_times"] if impulses == "exclude" else [], solver_status=sstat)
 

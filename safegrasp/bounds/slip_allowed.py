@@ -63,7 +63,7 @@ __all__ = ["GraspOptimum", "optimize_grasp"]
 
 
 @dataclass
-class GraspOptimum:
+class GraspOptimum(st.ResultStatus):
     """Least normal force with bounded slip.
 
     Attributes
@@ -137,10 +137,17 @@ class GraspOptimum:
     stages: list = field(default_factory=list)
     notes: list = field(default_factory=list)
 
+    @property
+    def message(self) -> str:
+        """One line: the optimum, its replay in the exact simulator and its status."""
+        return (f"{self.objective_kind} normal force {self.objective:.6g} with max|slip| <= {self.slip_tol:g} m and "
+                f"max|rotation| <= {self.rot_tol:g} rad ({self.status}); exact replay: max|slip| "
+                f"{self.replay.get('slip', float('nan')):.4g} m, max|rotation| {self.replay.get('rotation', float('nan')):.4g} rad")
+
     def summary(self) -> dict:
         """JSON-serialisable summary (what ``safegrasp optimize --json`` prints)."""
         f = float
-        return {"objective": f(self.objective), "objective_kind": self.objective_kind,
+        return {"message": self.message, "objective": f(self.objective), "objective_kind": self.objective_kind,
                 "mean_normal_force": f(self.mean_normal_force), "peak_normal_force": f(self.peak_normal_force),
                 "status": self.status, "solve_time": f(self.solve_time), "iterations": int(self.iterations),
                 "replay": {k: (bool(v) if k == "held" else f(v)) for k, v in self.replay.items()},

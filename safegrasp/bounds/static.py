@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass, asdict
 
 from ..physics.contact import n_min
+from .. import status as st
 from ..design.design import Design
 from ..design.motion import peak_acceleration
 
@@ -48,7 +49,7 @@ def worst_case(design: Design) -> dict:
 
 
 @dataclass
-class StaticBounds:
+class StaticBounds(st.ResultStatus):
     """Static least normal forces per jaw (N).
 
     Attributes
@@ -75,9 +76,18 @@ class StaticBounds:
     peak_acceleration: float
     worst_case: dict
     note: str | None = None
+    status: str = st.COMPLETED
+
+    @property
+    def message(self) -> str:
+        """One line: the static least forces."""
+        peak = "-" if self.n_min_peak is None else f"{self.n_min_peak:.6g} N"
+        return f"N_min at rest {self.n_min_static:.6g} N, at the peak acceleration {peak}" + (
+            f" ({self.note})" if self.note else "")
 
     def summary(self) -> dict:
         d = asdict(self)
+        d["message"] = self.message
         if not math.isfinite(d["peak_acceleration"]):
             d["peak_acceleration"] = None
         return d

@@ -52,6 +52,10 @@ def run(args):
         f"{d.name}: {what} over {', '.join(r.keys)}",
         f"  held               {out['held']}/{r.samples} = {r.held_fraction:.4f} "
         f"(Wilson 95 % [{lo:.4f}, {hi:.4f}])",
+    ] + ([f"  crushed            {out['crushed']}/{r.samples} = {r.crushed_fraction:.4f} "
+          f"(Wilson 95 % [{r.crushed_interval[0]:.4f}, {r.crushed_interval[1]:.4f}]; "
+          f"object.max_normal_force = {d.object.max_normal_force:g} N)"]
+         if d.object.max_normal_force is not None else []) + [
         f"  quantiles at       {', '.join(f'{x:g}' for x in lv)}",
         row("slip", 1e3, "mm"), row("rotation", 1.0, "rad"), row("peak_normal_force", 1.0, "N"),
     ]

@@ -73,17 +73,17 @@ def run(args):
     from ..tuning.tune import tune, expected_steps
     d = design_from_args(args)
     n_starts = 3
-    with Progress(expected_steps(n_starts), f"tune {d.name}") as prog:
-        r = tune(d, controller=args.controller, scenarios=args.scenarios, seed=args.seed, rate=args.rate,
-                 validation_scenarios=args.validation, n_starts=n_starts, progress=prog)
+    try:
+        with Progress(expected_steps(n_starts), f"tune {d.name}") as prog:
+            r = tune(d, controller=args.controller, scenarios=args.scenarios, seed=args.seed, rate=args.rate,
+                     validation_scenarios=args.validation, n_starts=n_starts, progress=prog)
+    except SolverError as e:
+        if e.result is None:    # refused before tuning (e.g. no k_N meets the stability margin)
+            raise
+        # tuned, but the gains fail the exact validation: the common handler prints this line, exit 3
+        raise SolverError(f"{e}; no design written", status=e.status, iterations=e.iterations,
+                          result=e.result) from e
     s = r.summary()
-    if r.status not in ("solved", "solved_after_tightening"):
-        v = s["validation"]
-        raise SolverError(f"tuning {r.status}: gains k_N = {r.gains['k_N']:.4g}, k_mu = {r.gains['k_mu']:.4g}, "
-                          f"v = {r.gains['v']:.4g} break a constraint in {v['violations']} of {v['scenarios']} "
-                          f"exact validation scenarios (held {100 * v['held_fraction']:.1f} %, worst |slip| "
-                          f"{v['worst_slip'] * 1e3:.3g} mm, worst |rotation| {v['worst_rotation']:.3g} rad); "
-                          "no design written", status=r.status, result=r)
     out = Path(args.output) if args.output else Path(f"{d.name}_tuned.toml")
     source = d.source or d.name
     atomic_write_text(out, r.design.to_toml(_header(r, source)))

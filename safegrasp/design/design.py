@@ -37,6 +37,7 @@ class ObjectSpec:
     mass: float
     inertia: float
     com_offset: float
+    max_normal_force: float | None
 
 
 @dataclass(frozen=True)
@@ -92,6 +93,7 @@ class SimSpec:
     max_rotation: float
     incipient_tol: float
     gravity: float
+    record_every: int
 
     @property
     def n_steps(self) -> int:
@@ -104,11 +106,25 @@ class ActuatorSpec:
     max_speed: float | None
     initial_normal_force: float | None
     time_constant: float
+    max_accel: float | None
+    max_force: float | None
 
 
 @dataclass(frozen=True)
 class SensorSpec:
     cutoff: float
+    rate: float | None
+    delay: float
+    noise_force: float
+    noise_moment: float
+    resolution_force: float
+    resolution_moment: float
+    seed: int
+
+    @property
+    def noisy(self) -> bool:
+        """Whether the samples carry noise."""
+        return self.noise_force > 0 or self.noise_moment > 0
 
 
 @dataclass(frozen=True)
@@ -239,13 +255,16 @@ def _build(given: Mapping[str, Any], source: str | None, name: str) -> Design:
     return Design(values=values, given=clean_given, source=source, name=name)
 
 
+#: Most steps a run may have (far beyond any machine's memory for a history; see ``sim.record_every``).
+MAX_STEPS = 10 ** 12
+
+
 def _cross_check(v: dict) -> None:
     b = v["contact.width"]
     c = v["object.com_offset"]
     if not abs(c) < b / 2:
         raise design_error("object.com_offset", c, f"must satisfy |com_offset| < width/2 = {b / 2:g} m")
-    if v["sim.dt"] > v["sim.duration"]:
-        raise design_error("sim.dt", v["sim.dt"], f"must be <= sim.duration = {v['sim.duration']:g} s")
+    _check_grid(v)
     ck = v["controller.kind"]
     for k in REQUIRED_BY_CONTROLLER[ck]:
         if f"controller.{k}" not in v:
@@ -262,18 +281,63 @@ def _cross_check(v: dict) -> None:
         ratio = 1.0 / (rate * v["sim.dt"])
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
             raise design_error("controller.rate", rate,
-                       f"the sample period 1/rate must be a whole multiple of sim.dt = {v['sim.dt']:g} s "
-                       f"(1/(rate*dt) = {ratio:.6g}); 0 means every step")
+                               f"the sample period 1/rate must be a whole multiple of sim.dt = {v['sim.dt']:g} s "
+                               f"(1/(rate*dt) = {ratio:.6g}); 0 means every step")
+    _check_sensor(v)
     cr = v.get("uncertainty.com_offset")
     if cr is not None and not (abs(cr[0]) < b / 2 and abs(cr[1]) < b / 2):
         raise design_error("uncertainty.com_offset", cr, f"both ends must satisfy |c| < width/2 = {b / 2:g} m")
-    if "actuator.max_speed" in v and ck != "constant" and v["controller.v"] > v["actuator.max_speed"]:
-        raise design_error("controller.v", v["controller.v"],
-                   f"must be <= actuator.max_speed = {v['actuator.max_speed']:g} m/s")
+    _check_actuator(v)
     for name in ("k_N", "k_mu", "v"):
         lo, hi = v[f"tuning.{name}"]
         if name == "k_N" and lo <= 0:
             raise design_error(f"tuning.{name}", v[f"tuning.{name}"], "both ends must be > 0")
+
+
+def _check_grid(v: dict) -> None:
+    dt, T = v["sim.dt"], v["sim.duration"]
+    if dt > T:
+        raise design_error("sim.dt", dt, f"must be <= sim.duration = {T:g} s")
+    steps = T / dt
+    if not steps <= MAX_STEPS:      # also catches an overflow to inf
+        raise design_error("sim.dt", dt, f"gives duration/dt = {steps:.3g} steps for sim.duration = {T:g} s; at "
+                                         f"most {MAX_STEPS:.0e} steps are allowed")
+
+
+def _whole_multiple(period: float, unit: float) -> bool:
+    ratio = period / unit
+    return ratio >= 1 - 1e-9 and abs(ratio - round(ratio)) <= 1e-6 * ratio
+
+
+def _check_sensor(v: dict) -> None:
+    """The sensor samples on the grid, the controller reads whole sensor periods, the delay is whole samples."""
+    dt, rate, sr = v["sim.dt"], v["controller.rate"], v.get("sensor.rate")
+    Ts = 1.0 / sr if sr is not None else (1.0 / rate if rate > 0 else dt)
+    if sr is not None:
+        if not _whole_multiple(Ts, dt):
+            raise design_error("sensor.rate", sr, f"the sample period 1/rate must be a whole multiple of sim.dt = "
+                                                  f"{dt:g} s (1/(rate*dt) = {Ts / dt:.6g})")
+        Tc = 1.0 / rate if rate > 0 else dt
+        if v["controller.kind"] != "constant" and not _whole_multiple(Tc, Ts):
+            raise design_error("sensor.rate", sr, f"must be at least the controller's rate with a whole number of "
+                                                  f"samples per controller period ({1 / Tc:g} Hz"
+                                                  + (", every sim step" if rate == 0 else "") + ")")
+    delay = v["sensor.delay"]
+    if delay > 0 and not (abs(delay / Ts - round(delay / Ts)) <= 1e-6 * max(1.0, delay / Ts)):
+        raise design_error("sensor.delay", delay, f"must be a whole multiple of the sensor period {Ts:g} s "
+                                                  f"(delay/period = {delay / Ts:.6g})")
+
+
+def _check_actuator(v: dict) -> None:
+    ck = v["controller.kind"]
+    if "actuator.max_speed" in v and ck != "constant" and v["controller.v"] > v["actuator.max_speed"]:
+        raise design_error("controller.v", v["controller.v"],
+                           f"must be <= actuator.max_speed = {v['actuator.max_speed']:g} m/s")
+    fmax = v.get("actuator.max_force")
+    if fmax is not None:
+        for key in ("actuator.initial_normal_force", "controller.normal_force"):
+            if v.get(key) is not None and v[key] > fmax and (key != "controller.normal_force" or ck == "constant"):
+                raise design_error(key, v[key], f"must be <= actuator.max_force = {fmax:g} N (the drive stalls there)")
 
 
 # --------------------------------------------------------------------------

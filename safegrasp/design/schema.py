@@ -57,6 +57,14 @@ def _kN_check(v):
     return None
 
 
+def _int_ge0(v):
+    return None if v >= 0 else "must be >= 0"
+
+
+def _int_ge1(v):
+    return None if v >= 1 else "must be >= 1"
+
+
 def _range_pos(v):
     return None if v[0] > 0 else "both ends must be > 0"
 
@@ -72,6 +80,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
                          required=True, check=_gt0),
         "com_offset": Field("number", "m", "CoM offset c from the midpoint o of the contact line (|c| < width/2)",
                             default=0.0),
+        "max_normal_force": Field("number", "N", "normal force per jaw that damages the object (absent: none); "
+                                  "a run whose peak N exceeds it is 'crushed'", check=_gt0),
     },
     "contact": {
         "width": Field("number", "m", "length b of the contact (sensor) line", required=True, check=_gt0),
@@ -118,6 +128,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "incipient_tol": Field("number", "-", "stick with grip margin N/N_req <= 1 + tol is labelled incipient",
                                default=1e-3, check=_gt0),
         "gravity": Field("number", "m/s^2", "gravitational acceleration g", default=G, check=_ge0),
+        "record_every": Field("int", "", "keep every this many rows of the history (1: all; the summary always "
+                              "covers every step)", default=1, check=_int_ge1),
     },
     "actuator": {
         "max_speed": Field("number", "m/s", "jaw closing/opening speed limit (absent: unlimited)", check=_gt0),
@@ -125,10 +137,24 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                       check=_ge0),
         "time_constant": Field("number", "s", "first-order lag of the jaw speed behind the command",
                                default=0.0, check=_ge0),
+        "max_accel": Field("number", "m/s^2", "jaw acceleration limit of the drive (absent: unlimited)", check=_gt0),
+        "max_force": Field("number", "N", "largest normal force per jaw the drive can exert; the jaws stall there "
+                           "(absent: unlimited)", check=_gt0),
     },
     "sensor": {
-        "cutoff": Field("number", "Hz", "first-order low-pass on the measured N, F, M_o (0: none)",
+        "cutoff": Field("number", "Hz", "first-order analog low-pass on N, F, M_o before sampling (0: none)",
                         default=0.0, check=_ge0),
+        "rate": Field("number", "Hz", "sampling rate of N, F, M_o (absent: the controller's rate; the controller "
+                      "period must be a whole multiple of the sensor period)", check=_gt0),
+        "delay": Field("number", "s", "transport delay from sampling to the controller, a whole multiple of the "
+                       "sensor period", default=0.0, check=_ge0),
+        "noise_force": Field("number", "N", "standard deviation of white Gaussian noise on the samples of N and F",
+                             default=0.0, check=_ge0),
+        "noise_moment": Field("number", "N m", "standard deviation of white Gaussian noise on the samples of M_o",
+                              default=0.0, check=_ge0),
+        "resolution_force": Field("number", "N", "quantisation step of N and F (0: none)", default=0.0, check=_ge0),
+        "resolution_moment": Field("number", "N m", "quantisation step of M_o (0: none)", default=0.0, check=_ge0),
+        "seed": Field("int", "", "seed of the sensor noise (same seed, same noise)", default=0, check=_int_ge0),
     },
     "bound": {
         "objective": Field("choice", "", "objective of the trajectory lower bound", default="mean",
@@ -198,6 +224,11 @@ def coerce(key: str, f: Field, v: Any) -> Any:
         if not _is_number(v) or not math.isfinite(float(v)):
             raise design_error(key, v, f"must be a finite number{unit}")
         v = float(v)
+    elif f.kind == "int":
+        whole = isinstance(v, int) or (isinstance(v, float) and math.isfinite(v) and v.is_integer())
+        if not _is_number(v) or not whole or abs(int(v)) >= 2 ** 63:
+            raise design_error(key, v, "must be a whole number")
+        v = int(v)
     elif f.kind == "choice":
         if not isinstance(v, str) or v not in f.choices:
             raise design_error(key, v, "must be one of " + ", ".join(f'"{c}"' for c in f.choices))

@@ -30,9 +30,13 @@ stable.  The tuner's stability constraint (:mod:`safegrasp.tuning`) is
 :func:`max_k_N`: the largest ``k_N`` whose sampled loop has the modulus
 margin ``min |1 + L| = 1/||S||_inf`` of ``[tuning] stability_margin``.
 
-Not modelled (it is a stick-mode, small-signal analysis): slip, the
-actuator speed limit (saturation), and the running-maximum estimators
-(``mu_hat`` is taken constant, ``= mu``).
+The sensor's sampling and delay are in the plant (:mod:`safegrasp.linear.plant`):
+the controller reads the sample taken ``sensor.delay`` earlier, so the
+sampled plant carries ``z^-d``, and the largest stable ``k_N`` and the
+critical rates account for it.  Not modelled (it is a stick-mode,
+small-signal analysis): slip, noise and quantisation, the actuator's speed
+and acceleration limits and force stall (saturations), and the
+running-maximum estimators (``mu_hat`` is taken constant, ``= mu``).
 """
 from __future__ import annotations
 
@@ -42,102 +46,16 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
+from .. import status as st
+from ..design.design import Design
 from ..physics.closed_form import settled_force
 from ..util.io import finite_or_none
-from ..design.design import Design
 from .margins import (bandwidth, freq_grid, freqresp, is_stable, margins, max_stable_gain, modulus_margin,
-                           tf_coeffs)
+                      tf_coeffs)
+from .plant import closed_loop_rows, continuous_plant, loop_parameters, sample_every, sampled_plant, zoh_with_delay
 
 __all__ = ["LoopAnalysis", "linear_analysis", "sampled_plant", "continuous_plant", "max_stable_gain",
            "modulus_margin", "max_k_N", "rate_stability", "sample_every"]
-
-
-# --------------------------------------------------------------------------
-# the plant, per simulator step, sampled, continuous
-# --------------------------------------------------------------------------
-
-def sample_every(design: Design, rate: float | None = None) -> int:
-    """Simulator steps per controller sample (``rate = 0``: 1)."""
-    r = design.controller.rate if rate is None else rate
-    return int(round(1.0 / (r * design.sim.dt))) if r and r > 0 else 1
-
-
-def _step_matrices(k, tau, alpha, dt):
-    """One simulator step under a held command: ``z+ = A z + B u``; outputs ``N = C_N z``, ``N_meas = C_m z``.
-
-    States ``x`` (m), then ``xd`` (m/s) if ``tau > 0``, then ``N_meas`` (N) if ``alpha > 0``.
-    """
-    lag = math.exp(-dt / tau) if tau > 0 else 0.0
-    a = tau * (1.0 - lag)            # x+ = x + a*xd + (dt - a)*u
-    rows, B = [[1.0]], [dt - a]
-    if tau > 0:
-        rows[0].append(a)
-        rows.append([0.0, lag])
-        B.append(1.0 - lag)
-    n = len(rows)
-    A = np.zeros((n, n))
-    for i, r in enumerate(rows):
-        A[i, :len(r)] = r
-    B = np.array(B, dtype=float)
-    C_N = np.zeros(n)
-    C_N[0] = k
-    if alpha > 0:   # N_meas+ = alpha*N_meas + (1 - alpha)*k*x+
-        A2 = np.zeros((n + 1, n + 1))
-        A2[:n, :n] = A
-        A2[n, :n] = (1.0 - alpha) * k * A[0]
-        A2[n, n] = alpha
-        B = np.append(B, (1.0 - alpha) * k * B[0])
-        A, C_N = A2, np.append(C_N, 0.0)
-        C_m = np.zeros(n + 1)
-        C_m[n] = 1.0
-    else:
-        C_m = C_N.copy()
-    return A, B, C_N, C_m
-
-
-def _lift(A, B, M):
-    """``(A^M, sum_{j<M} A^j B)`` from one power of the augmented matrix."""
-    n = A.shape[0]
-    E = np.zeros((n + 1, n + 1))
-    E[:n, :n] = A
-    E[:n, n] = B
-    E[n, n] = 1.0
-    EM = np.linalg.matrix_power(E, M)
-    return EM[:n, :n], EM[:n, n]
-
-
-def _loop_parameters(design: Design, rate=None, stiffness=None):
-    k = design.contact.stiffness if stiffness is None else stiffness
-    tau = design.actuator.time_constant
-    fc = design.sensor.cutoff
-    dt = design.sim.dt
-    alpha = math.exp(-2.0 * math.pi * fc * dt) if fc > 0 else 0.0
-    return k, tau, fc, alpha, dt, sample_every(design, rate)
-
-
-def sampled_plant(design: Design, rate: float | None = None, stiffness: float | None = None) -> ct.StateSpace:
-    """Sampled plant from the held closing-speed command ``u`` (m/s) to the measured ``N`` (N).
-
-    Discrete-time ``StateSpace`` with ``dt = T_s`` (``rate`` default
-    ``controller.rate``; 0: ``sim.dt``), exactly the simulator's scheme.
-    """
-    k, tau, fc, alpha, dt, M = _loop_parameters(design, rate, stiffness)
-    A, B, _, C_m = _step_matrices(k, tau, alpha, dt)
-    Phi, Gam = _lift(A, B, M)
-    return ct.ss(Phi, Gam[:, None], C_m[None, :], [[0.0]], M * dt, name="plant")
-
-
-def continuous_plant(design: Design, stiffness: float | None = None) -> ct.StateSpace:
-    """Continuous-time plant ``k/(s*(tau*s + 1)) * wc/(s + wc)`` from ``u`` (m/s) to the measured ``N`` (N)."""
-    k = design.contact.stiffness if stiffness is None else stiffness
-    tau, fc = design.actuator.time_constant, design.sensor.cutoff
-    G = ct.tf([k], [1.0, 0.0])
-    if tau > 0:
-        G = G * ct.tf([1.0], [tau, 1.0])
-    if fc > 0:
-        wc = 2.0 * math.pi * fc
-        G = G * ct.tf([wc], [1.0, wc])
-    return ct.ss(G, name="plant")
 
 
 # --------------------------------------------------------------------------
@@ -181,7 +99,7 @@ def max_k_N(design: Design, margin: float, rate: float | None = None, stiffness:
 # --------------------------------------------------------------------------
 
 @dataclass
-class LoopAnalysis:
+class LoopAnalysis(st.ResultStatus):
     """Linear analysis of the stick-mode force loop at one controller rate.
 
     Attributes
@@ -234,6 +152,15 @@ class LoopAnalysis:
     N: np.ndarray = field(repr=False)
     continuous: dict = field(default_factory=dict)
     rates: dict = field(default_factory=dict)
+    status: str = st.COMPLETED
+
+    @property
+    def message(self) -> str:
+        """One line: stable or not, pole radius, margins, the largest stable ``k_N``."""
+        r = float(np.max(np.abs(self.poles))) if self.poles.size else 0.0
+        gm = "inf" if not math.isfinite(self.gain_margin) else f"{self.gain_margin:.4g}"
+        return (f"{'stable' if self.stable else 'unstable'} at {self.rate:.6g} Hz: pole radius {r:.6g}, gain margin "
+                f"{gm}, modulus margin {self.modulus_margin:.3g}, largest stable k_N {self.max_stable_k_N:.6g} m/(N s)")
 
     @property
     def rate(self) -> float:
@@ -258,6 +185,7 @@ class LoopAnalysis:
             ps = np.log(self.poles.astype(complex)) / Ts
         step = np.unique(np.linspace(0, self.t.size - 1, min(self.t.size, 200)).astype(int))
         return {
+            "status": self.status, "message": self.message,
             "stable": bool(self.stable),
             "k_N": float(self.k_N),
             "rate": float(self.rate),
@@ -296,36 +224,21 @@ def _demand_force(design: Design, k_N: float) -> float:
 
 def _step_response(design: Design, k_N: float, N_star: float):
     """``N`` on the rows ``i = 1..n`` from the lifted closed loop (python-control ``forced_response``)."""
-    k, tau, fc, alpha, dt, M = _loop_parameters(design)
-    A, B, C_N, C_m = _step_matrices(k, tau, alpha, dt)
-    Phi, Gam = _lift(A, B, M)
-    nz = A.shape[0]
-    # outputs: N at the M rows of a sample period, from the state at its start and the held u
-    Cl = np.empty((M, nz))
-    Dl = np.empty(M)
-    P, G = np.eye(nz), np.zeros(nz)
-    for r in range(M):
-        G = A @ G + B
-        P = A @ P
-        Cl[r], Dl[r] = C_N @ P, C_N @ G
-    Acl = Phi - k_N * np.outer(Gam, C_m)
-    Ccl = Cl - k_N * np.outer(Dl, C_m)
-    sys = ct.ss(Acl, Gam[:, None], Ccl, Dl[:, None], M * dt)
+    sys, z0 = closed_loop_rows(design, k_N)
+    M = sys.noutputs
     n_rows = design.sim.n_steps
     n_s = -(-n_rows // M)
-    N0 = design.actuator.initial_normal_force or 0.0
-    z0 = np.zeros(nz)
-    z0[0] = N0 / k
-    if alpha > 0:
-        z0[-1] = N0
-    resp = ct.forced_response(sys, timepts=np.arange(n_s) * M * dt, inputs=np.full(n_s, k_N * N_star),
+    resp = ct.forced_response(sys, timepts=np.arange(n_s) * sys.dt, inputs=np.full(n_s, k_N * N_star),
                               initial_state=z0)
     y = np.asarray(resp.outputs).reshape(M, n_s).T.ravel()[:n_rows]
-    return np.arange(1, n_rows + 1) * dt, y
+    return np.arange(1, n_rows + 1) * design.sim.dt, y
 
 
 def _continuous_figures(design: Design, k_N: float) -> dict:
     G = continuous_plant(design)
+    delay = design.sensor.delay
+    if delay > 0:   # the delay as an order-8 Pade approximant (good to ~8/delay rad/s, beyond the crossover)
+        G = ct.ss(G * ct.tf(*ct.pade(delay, 8)))
     L = k_N * G
     T = ct.feedback(L, 1)
     gm, pm, sm, wgc, Kmax = margins(G, k_N)
@@ -333,7 +246,8 @@ def _continuous_figures(design: Design, k_N: float) -> dict:
     poles = ct.poles(T)
     return {"poles": [[float(p.real), float(p.imag)] for p in poles],
             "stable": bool(np.all(poles.real < 0)), "max_stable_k_N": finite_or_none(Kmax), "gain_margin": finite_or_none(gm),
-            "phase_margin": pm, "modulus_margin": float(sm), "crossover": wgc, "bandwidth": bandwidth(T, w)}
+            "phase_margin": pm, "modulus_margin": float(sm), "crossover": wgc, "bandwidth": bandwidth(T, w),
+            "delay": float(delay), "delay_model": "Pade (8, 8)" if delay > 0 else None}
 
 
 def linear_analysis(design: Design, k_N: float | None = None, rate: float | None = None,
@@ -381,58 +295,80 @@ def rate_stability(design: Design, k_N: float | None = None, margin: float = 0.0
                    stiffness: float | None = None) -> dict:
     """At which controller rates the gain ``k_N`` (default the design's) keeps the stick loop stable.
 
+    The sensor delay is a fixed time; without ``sensor.rate`` the sensor
+    samples at each trial controller rate (which must then divide the delay
+    into whole periods), with it only whole multiples of its period are tried.
+
     Returns
     -------
     dict
         ``critical_rate`` (Hz): the sampling rate below which the loop with a
-        continuous-time sensor filter and ZOH becomes unstable (``k*k_N/2``
-        without lag and filter); ``min_stable_rate`` (Hz): the lowest rate
-        ``1/(M*dt)`` the simulator allows at which the loop, and every faster
-        allowed rate, is stable (``None``: not even ``rate = 0``);
-        ``min_rate_with_margin`` (Hz): the same with modulus margin
+        continuous-time sensor filter, the delay and a ZOH becomes unstable
+        (``k*k_N/2`` without lag, filter and delay); ``min_stable_rate`` (Hz):
+        the lowest rate ``1/(M*dt)`` the simulator allows at which the loop,
+        and every faster allowed rate, is stable (``None``: not even the
+        fastest); ``min_rate_with_margin`` (Hz): the same with modulus margin
         ``>= margin``; ``stable_at_design_rate`` and ``modulus_margin`` at the
         design's own rate.
     """
     kN = float(design.controller.k_N if k_N is None else k_N)
     dt = design.sim.dt
     M_max = max(1, design.sim.n_steps)
+    ok_periods = _allowed_periods(design, M_max)
 
     def ok(M, need):
         G = sampled_plant(design, 1.0 / (M * dt), stiffness)
         return modulus_margin(G, kN) >= need if need > 0 else is_stable(G, kN)
 
     def lowest(need):
-        if not ok(1, need):
+        # the largest allowed period up to which every allowed period is stable (bisection on the list)
+        if not ok_periods or not ok(ok_periods[0], need):
             return None
-        lo, hi = 1, 2
-        while hi <= M_max and ok(hi, need):
-            lo, hi = hi, hi * 2
-        if hi > M_max:
-            if ok(M_max, need):
-                return 1.0 / (M_max * dt)
-            hi = M_max
+        lo, hi = 0, 1
+        while hi < len(ok_periods) and ok(ok_periods[hi], need):
+            lo, hi = hi, min(2 * hi, len(ok_periods))
+        if hi >= len(ok_periods):
+            return 1.0 / (ok_periods[-1] * dt)
         while hi - lo > 1:
             mid = (lo + hi) // 2
-            lo, hi = (mid, hi) if ok(mid, need) else (lo, mid)
-        return 1.0 / (lo * dt)
+            lo, hi = (mid, hi) if ok(ok_periods[mid], need) else (lo, mid)
+        return 1.0 / (ok_periods[lo] * dt)
 
-    # continuous-time sensor filter sampled with a ZOH at period T: bisection on T
-    Gc = continuous_plant(design, stiffness)
-
-    def ok_T(T):
-        return is_stable(ct.sample_system(Gc, T, "zoh"), kN)
-
-    T_lo, T_hi = 1e-9, 1e-9
-    while ok_T(T_hi) and T_hi < 1e6:
-        T_lo, T_hi = T_hi, T_hi * 2
-    crit = None
-    if T_lo < T_hi < 1e6:   # else unstable even at the fastest sampling, or stable at every period tried
-        for _ in range(40):
-            mid = math.sqrt(T_lo * T_hi)
-            T_lo, T_hi = (mid, T_hi) if ok_T(mid) else (T_lo, mid)
-        crit = 1.0 / T_hi
     G0 = sampled_plant(design, None, stiffness)
-    return {"k_N": kN, "critical_rate": crit, "min_stable_rate": lowest(0.0),
+    return {"k_N": kN, "critical_rate": _critical_rate(design, kN, stiffness), "min_stable_rate": lowest(0.0),
             "min_rate_with_margin": lowest(margin) if margin > 0 else None, "margin": float(margin),
             "design_rate": float(design.controller.rate), "stable_at_design_rate": bool(is_stable(G0, kN)),
-            "modulus_margin": float(modulus_margin(G0, kN))}
+            "modulus_margin": float(modulus_margin(G0, kN)), "delay": float(design.sensor.delay)}
+
+
+def _allowed_periods(design: Design, M_max: int) -> list[int]:
+    """Controller periods ``M`` (steps) the design's sensor allows, ascending, thinned geometrically."""
+    p = loop_parameters(design)
+    D = p["D"]
+    step = p["S"] if design.sensor.rate else 1
+    cands, M = [], step
+    while M <= M_max:
+        if design.sensor.rate or D % M == 0:
+            cands.append(M)
+        M += step if M < 64 * step else max(step, (M // 64) // step * step)
+    return cands
+
+
+def _critical_rate(design: Design, kN: float, stiffness) -> float | None:
+    """The ZOH sampling rate below which the continuous loop with the sensor delay is unstable (Hz)."""
+    Gc = continuous_plant(design, stiffness)
+    delay = design.sensor.delay
+
+    def ok_T(T):
+        return is_stable(zoh_with_delay(Gc, T, delay), kN)
+
+    # with a delay the fastest sampling tried keeps the delay within 64 periods (64 extra states)
+    T_lo = T_hi = max(1e-9, delay / 64.0)
+    while ok_T(T_hi) and T_hi < 1e6:
+        T_lo, T_hi = T_hi, T_hi * 2
+    if not T_lo < T_hi < 1e6:   # unstable even at the fastest sampling, or stable at every period tried
+        return None
+    for _ in range(40):
+        mid = math.sqrt(T_lo * T_hi)
+        T_lo, T_hi = (mid, T_hi) if ok_T(mid) else (T_lo, mid)
+    return 1.0 / T_hi

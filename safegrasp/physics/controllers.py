@@ -29,9 +29,11 @@ from numba import njit
 
 from ..util import jitcache
 from .contact import n_req_kernel
+from .estimators import KNOWN, update_estimate_kernel
 
 __all__ = ["CONTROLLERS", "FORCE", "LIMIT_SURFACE", "CONSTANT", "PAPER_GAINS", "closing_speed", "force_demand",
-           "demand_kernel", "command_kernel"]
+           "demand_kernel", "command_kernel", "controller_reset", "controller_step", "STATE_FIELDS",
+           "STATE_SIZE"]
 
 #: Controller kinds, indexed by the integer codes the compiled kernel uses.
 CONTROLLERS = ("force", "limit_surface", "constant")
@@ -57,6 +59,45 @@ def demand_kernel(kind, F, Mo, mu_hat, k_mu, b):
 def command_kernel(N, demand, k_N, v):
     """Eq 16's closing speed ``v - k_N*(N - demand)`` (m/s, compiled)."""
     return v - k_N * (N - demand)
+
+
+#: The controller's state, in the order of its state vector (what a caller keeps between calls).
+STATE_FIELDS = ("u", "mu_hat", "c_hat")
+STATE_SIZE = 8      # room for the estimators' own statistics
+
+# indices into the simulator's parameter vector (safegrasp.simulation.kernel.P_FIELDS) and int vector (Q)
+_B, _MU, _KN, _KMU, _V, _VMAX, _CONTACT = 3, 4, 7, 8, 9, 16, 25
+_KIND, _EST = 0, 1
+
+
+@njit(**_JIT)
+def controller_reset(cs, P, Q):
+    """Set the state ``cs`` of the controller packed in ``P, Q`` to its value before the first call."""
+    for i in range(cs.size):
+        cs[i] = 0.0
+    if Q[_EST] == KNOWN:
+        cs[1] = P[_MU]
+
+
+@njit(**_JIT)
+def controller_step(cs, P, Q, t, N_meas, F_meas, M_meas):
+    """One call of the sampled controller at time ``t`` (s): update its state and return the command ``u``.
+
+    ``N_meas, F_meas, M_meas``: the measurement it reads (N, N, N m).  The
+    friction estimate is updated first, then eq 16 (or its limit-surface
+    variant) gives the closing speed, limited to ``actuator.max_speed``;
+    ``u`` is held until the next call.
+    """
+    mu_hat = update_estimate_kernel(Q[_EST], cs[1], F_meas, M_meas, N_meas, P[_B], P[_MU], P[_CONTACT])
+    u = command_kernel(N_meas, demand_kernel(Q[_KIND], F_meas, M_meas, mu_hat, P[_KMU], P[_B]), P[_KN], P[_V])
+    vmax = P[_VMAX]
+    if u > vmax:
+        u = vmax
+    elif u < -vmax:
+        u = -vmax
+    cs[0] = u
+    cs[1] = mu_hat
+    return u
 
 
 def force_demand(kind, F, M_o, mu_hat, k_mu, b):

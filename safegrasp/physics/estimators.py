@@ -30,11 +30,15 @@ KNOWN, MAX_RATIO, LIMIT_SURFACE = 0, 1, 2
 
 
 @njit(cache=True, nogil=True)
-def update_estimate_kernel(kind, mu_hat, F, Mo, N, b, mu):
-    """One update of ``mu_hat`` from a measured wrench (compiled; ``kind`` an index into :data:`ESTIMATORS`)."""
+def update_estimate_kernel(kind, mu_hat, F, Mo, N, b, mu, contact):
+    """One update of ``mu_hat`` from a measured wrench (compiled; ``kind`` an index into :data:`ESTIMATORS`).
+
+    Samples with ``N <= contact`` (N) are not informative: before contact,
+    or within the noise of the force sensor, ``|F|/N`` means nothing.
+    """
     if kind == KNOWN:
         return mu
-    if N <= 0.0:
+    if N <= contact:
         return mu_hat
     if kind == MAX_RATIO:
         r = abs(F) / N
@@ -43,17 +47,18 @@ def update_estimate_kernel(kind, mu_hat, F, Mo, N, b, mu):
     return r if r > mu_hat else mu_hat
 
 
-def update_estimate(kind, mu_hat, F, M_o, N, b, mu=None):
+def update_estimate(kind, mu_hat, F, M_o, N, b, mu=None, contact=0.0):
     """One update of the friction-coefficient estimate from a measured wrench.
 
-    ``mu`` (the true coefficient) is used only by ``kind = "known"``.
+    ``mu`` (the true coefficient) is used only by ``kind = "known"``;
+    samples with ``N <= contact`` (N) leave the estimate as it is.
     """
     if kind not in ESTIMATORS:
         raise ValueError(f'kind = "{kind}": must be one of {", ".join(ESTIMATORS)}')
     if kind == "known" and mu is None:
         raise ValueError('kind = "known" needs mu')
     return update_estimate_kernel(ESTIMATORS.index(kind), float(mu_hat), float(F), float(M_o), float(N),
-                                  float(b), float(mu if mu is not None else 0.0))
+                                  float(b), float(mu if mu is not None else 0.0), float(contact))
 
 
 # numba caches per file; compiled callers embed code from other modules

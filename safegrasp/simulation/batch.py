@@ -32,9 +32,10 @@ from ..errors import DesignError
 from ..physics.contact import MODES
 from ..util import jitcache
 from . import kernel
+from ..physics.sensing import noise_stream_seed
 from .simulate import summary_from_vector
 
-__all__ = ["simulate_batch", "check_scenarios", "BatchResult", "FAST_KEYS", "STOP_CODES", "TABLE_COLUMNS"]
+__all__ = ["simulate_batch", "check_scenarios", "with_noise_seeds", "BatchResult", "FAST_KEYS", "STOP_CODES", "TABLE_COLUMNS"]
 
 #: Design keys that map one-to-one onto an entry of the kernel's parameter
 #: vector (:data:`safegrasp.kernel.P_FIELDS`); they are packed without
@@ -50,13 +51,18 @@ FAST_KEYS = {
 _PI = {k: i for i, k in enumerate(kernel.P_FIELDS)}
 _SI = {k: i for i, k in enumerate(kernel.S_FIELDS)}
 _NH = len(kernel.H_FIELDS)
+_NCL = len(kernel.CL_FIELDS)
+#: Integer design keys that map one-to-one onto an entry of the kernel's int vector ``Q``.
+INT_FAST_KEYS = {"sensor.seed": kernel.Q_FIELDS.index("seed")}
+#: Keys that only the summary reads (not the kernel).
+SUMMARY_KEYS = ("object.max_normal_force",)
 
 #: The summary columns of :meth:`BatchResult.table`, in order (after ``scenario`` and the varied keys).
 TABLE_COLUMNS = (("held", "final_normal_force", "peak_normal_force", "mean_normal_force", "rms_normal_force",
                   "slip", "rotation", "max_abs_slip", "max_abs_rotation", "settle_time", "final_mode")
                  + tuple(f"mode_time.{m}" for m in MODES)
                  + ("final_mu_hat", "final_friction", "final_moment", "slip_events", "duration", "steps",
-                    "status", "stopped"))
+                    "status", "stopped", "crushed", "crush_margin", "final_c_hat"))
 
 #: Why a scenario stopped early, as stored in :attr:`BatchResult.stop_reason`.
 STOP_CODES = ("none", "slip", "rotation", "non-finite")
@@ -69,10 +75,11 @@ STOP_CODES = ("none", "slip", "rotation", "non-finite")
 @njit(cache=True, nogil=True)
 def _run_serial(P, Q, seg_t, seg_v, seg_a, seg_n, S):
     H = np.empty((_NH, 0))
+    CL = np.empty((_NCL, 0))
     none = np.empty(0)
     for i in range(P.shape[0]):
         L = seg_n[i]
-        kernel.run(P[i], Q[i], seg_t[i, :L], seg_v[i, :L], seg_a[i, :L], none, False, H, S[i])
+        kernel.run(P[i], Q[i], seg_t[i, :L], seg_v[i, :L], seg_a[i, :L], none, False, H, CL, S[i])
 
 
 # the same loop again: parallel=True is a compile-time flag, and one function compiled both ways would
@@ -80,10 +87,11 @@ def _run_serial(P, Q, seg_t, seg_v, seg_a, seg_n, S):
 @njit(cache=True, nogil=True, parallel=True)
 def _run_parallel(P, Q, seg_t, seg_v, seg_a, seg_n, S):
     H = np.empty((_NH, 0))
+    CL = np.empty((_NCL, 0))
     none = np.empty(0)
     for i in prange(P.shape[0]):
         L = seg_n[i]
-        kernel.run(P[i], Q[i], seg_t[i, :L], seg_v[i, :L], seg_a[i, :L], none, False, H, S[i])
+        kernel.run(P[i], Q[i], seg_t[i, :L], seg_v[i, :L], seg_a[i, :L], none, False, H, CL, S[i])
 
 
 # numba caches per file; the loops embed stepping/contact/controllers code
@@ -184,20 +192,9 @@ def _python_value(x):
 
 
 def _pack_batch(design: Design, n: int, cols: dict):
-    """Kernel inputs for every scenario: P (n, nP), Q (n, 4), padded segments, per-scenario sim limits."""
-    fast = all(k in FAST_KEYS for k in cols)
-    if fast:
-        P0, Q0, seg = kernel.pack(design)
-        P = np.tile(P0, (n, 1))
-        for key, a in cols.items():
-            P[:, _PI[FAST_KEYS[key]]] = _check_fast(key, a, n)
-        _cross_check_fast(design, P, set(cols))
-        Q = np.tile(Q0, (n, 1))
-        L = seg[0].size
-        seg_t, seg_v, seg_a = (np.tile(s, (n, 1)) for s in seg)
-        seg_n = np.full(n, L, dtype=np.int64)
-        h = np.full(n, design.sim.dt)
-        return P, Q, seg_t, seg_v, seg_a, seg_n, h
+    """Kernel inputs for every scenario: P, Q, padded segments, per-scenario step and crush limit."""
+    if all(k in FAST_KEYS or k in INT_FAST_KEYS or k in SUMMARY_KEYS for k in cols):
+        return _pack_fast(design, n, cols)
     # general keys: build (and so validate) each scenario's design
     lists = {}
     for key, a in cols.items():
@@ -208,7 +205,8 @@ def _pack_batch(design: Design, n: int, cols: dict):
             d = design.replace({k: lists[k][i] for k in lists})
         except DesignError as e:
             raise DesignError(f"{e} (scenario {i})") from None
-        packs.append(kernel.pack(d) + (d.sim.dt,))
+        limit = d.object.max_normal_force
+        packs.append(kernel.pack(d) + (d.sim.dt, np.nan if limit is None else limit))
     L = max(p[2][0].size for p in packs)
     P = np.stack([p[0] for p in packs])
     Q = np.stack([p[1] for p in packs])
@@ -218,8 +216,54 @@ def _pack_batch(design: Design, n: int, cols: dict):
         m = p[2][0].size
         seg_n[i] = m
         seg_t[i, :m], seg_v[i, :m], seg_a[i, :m] = p[2]
-    h = np.array([p[3] for p in packs])
-    return P, Q, seg_t, seg_v, seg_a, seg_n, h
+    return P, Q, seg_t, seg_v, seg_a, seg_n, np.array([p[3] for p in packs]), np.array([p[4] for p in packs])
+
+
+def _pack_fast(design: Design, n: int, cols: dict):
+    """Pack scenarios that only set kernel parameters, seeds or the crush limit, with array operations."""
+    P0, Q0, seg = kernel.pack(design)
+    P = np.tile(P0, (n, 1))
+    Q = np.tile(Q0, (n, 1))
+    limit = design.object.max_normal_force
+    crush = np.full(n, np.nan if limit is None else limit)
+    for key, a in cols.items():
+        if key in FAST_KEYS:
+            P[:, _PI[FAST_KEYS[key]]] = _check_fast(key, a, n)
+        elif key in INT_FAST_KEYS:
+            Q[:, INT_FAST_KEYS[key]] = _check_int(key, a, n)
+        else:
+            crush = _check_fast(key, a, n)
+    _cross_check_fast(design, P, set(cols))
+    L = seg[0].size
+    seg_t, seg_v, seg_a = (np.tile(s, (n, 1)) for s in seg)
+    return P, Q, seg_t, seg_v, seg_a, np.full(n, L, dtype=np.int64), np.full(n, design.sim.dt), crush
+
+
+def _check_int(key: str, a: np.ndarray, n: int) -> np.ndarray:
+    """Validate an integer column like the schema does; return int64 (n,)."""
+    f = SCHEMA[key.split(".")[0]][key.split(".")[1]]
+    x = np.broadcast_to(np.asarray(a), (n,))
+    for i, v in enumerate(x):
+        try:
+            coerce(key, f, v.item() if isinstance(v, np.generic) else v)
+        except DesignError as e:
+            raise _reindex(e, key, i) from None
+    return np.ascontiguousarray(x.astype(np.int64))
+
+
+def with_noise_seeds(design: Design, n: int, cols: dict) -> dict:
+    """Give every scenario its own noise stream unless the caller set ``sensor.seed`` per scenario.
+
+    Scenario ``i`` gets ``sensor.seed = noise_stream_seed(design.sensor.seed, i)``
+    (:func:`safegrasp.physics.sensing.noise_stream_seed`); the column is added
+    to the scenarios, so ``simulate(design.replace(scenario i))`` reproduces
+    it bit for bit.  Without sensor noise the columns are returned as they are.
+    """
+    noisy = design.sensor.noisy or any(k in cols for k in ("sensor.noise_force", "sensor.noise_moment"))
+    if not noisy or "sensor.seed" in cols:
+        return cols
+    seed = design.sensor.seed
+    return {**cols, "sensor.seed": np.array([noise_stream_seed(seed, i) for i in range(n)], dtype=np.int64)}
 
 
 # --------------------------------------------------------------------------
@@ -258,6 +302,12 @@ class BatchResult:
         Final estimate of mu, friction F (N) and moment M_o (N m) of one jaw.
     slip_events : ndarray of int
         How often the object slid again after having stuck (> 0: chattering).
+    crushed : ndarray of bool
+        The peak normal force exceeded ``object.max_normal_force`` (False without one).
+    crush_margin : ndarray
+        ``max_normal_force - peak_normal_force`` (N; ``nan`` without a limit).
+    final_c_hat : ndarray
+        The controller's final CoM-offset estimate (m).
     duration : ndarray
         Simulated time (s), shorter than ``sim.duration`` if stopped.
     steps : ndarray of int
@@ -276,6 +326,7 @@ class BatchResult:
     dt: np.ndarray = field(repr=False)
     max_slip: np.ndarray = field(repr=False)
     max_rotation: np.ndarray = field(repr=False)
+    max_normal_force: np.ndarray = field(repr=False)
     held: np.ndarray = field(init=False)
     final_normal_force: np.ndarray = field(init=False, repr=False)
     peak_normal_force: np.ndarray = field(init=False, repr=False)
@@ -292,6 +343,9 @@ class BatchResult:
     final_friction: np.ndarray = field(init=False, repr=False)
     final_moment: np.ndarray = field(init=False, repr=False)
     slip_events: np.ndarray = field(init=False, repr=False)
+    crushed: np.ndarray = field(init=False, repr=False)
+    crush_margin: np.ndarray = field(init=False, repr=False)
+    final_c_hat: np.ndarray = field(init=False, repr=False)
     duration: np.ndarray = field(init=False, repr=False)
     steps: np.ndarray = field(init=False, repr=False)
     stop_reason: np.ndarray = field(init=False, repr=False)
@@ -325,6 +379,9 @@ class BatchResult:
         self.final_friction = col("final_F").copy()
         self.final_moment = col("final_M_o").copy()
         self.slip_events = col("slip_events").astype(np.int64)
+        self.crush_margin = self.max_normal_force - self.peak_normal_force     # nan without a limit
+        self.crushed = self.crush_margin < 0
+        self.final_c_hat = col("final_c_hat").copy()
         bad = int(np.sum(self.scenario_status != kernel.OK))
         self.status = st.NONFINITE if bad else st.COMPLETED
         n = len(self.held)
@@ -347,8 +404,9 @@ class BatchResult:
         """Each scenario's summary dict, exactly as :meth:`SimulationResult.summary` gives it."""
         out = []
         for i in range(len(self)):
+            lim = float(self.max_normal_force[i])
             s = summary_from_vector(self.S[i], float(self.dt[i]), float(self.max_slip[i]),
-                                    float(self.max_rotation[i]))
+                                    float(self.max_rotation[i]), None if np.isnan(lim) else lim)
             s["open_loop"] = False
             out.append(s)
         return out
@@ -380,7 +438,8 @@ class BatchResult:
     def summary(self) -> dict:
         """Batch totals: ``scenarios``, ``held`` (count), ``held_fraction``, ``stopped`` counts."""
         n = len(self)
-        return {"scenarios": n, "held": int(self.held.sum()), "held_fraction": float(self.held.mean()),
+        return {"status": self.status, "message": self.message, "scenarios": n, "held": int(self.held.sum()),
+                "held_fraction": float(self.held.mean()), "crushed": int(self.crushed.sum()),
                 "stopped": {c: int((self.stop_reason == j).sum()) for j, c in enumerate(STOP_CODES) if j},
                 "keys": list(self.scenarios)}
 
@@ -427,8 +486,10 @@ def simulate_batch(design: Design, scenarios: Mapping[str, Any], parallel: bool 
     if not isinstance(design, Design):
         raise DesignError(f"design = {type(design).__name__}: must be a Design (safegrasp.load_design)")
     n, cols = _as_columns(scenarios)
-    P, Q, seg_t, seg_v, seg_a, seg_n, h = _pack_batch(design, n, cols)
+    cols = with_noise_seeds(design, n, cols)
+    P, Q, seg_t, seg_v, seg_a, seg_n, h, crush = _pack_batch(design, n, cols)
     S = np.zeros((n, len(kernel.S_FIELDS)))
     (_run_parallel if parallel and n > 1 else _run_serial)(P, Q, seg_t, seg_v, seg_a, seg_n, S)
     return BatchResult(design=design, scenarios={k: (v if v.ndim else v[()]) for k, v in cols.items()}, S=S,
-                       dt=h, max_slip=P[:, _PI["max_slip"]].copy(), max_rotation=P[:, _PI["max_rotation"]].copy())
+                       dt=h, max_slip=P[:, _PI["max_slip"]].copy(), max_rotation=P[:, _PI["max_rotation"]].copy(),
+                       max_normal_force=crush)

@@ -3,25 +3,32 @@ and the batch simulator.
 
 A design is packed into a float vector ``P`` and an int vector ``Q`` (see
 :func:`pack`); :func:`run` steps one scenario and fills a summary vector
-``S`` (and, if asked, the time histories ``H``).  Keeping the loop in one
-compiled function is what makes a 30 000-step closed loop take milliseconds,
-and lets the batch simulator call exactly the same code per scenario.
+``S`` (and, if asked, the time histories ``H`` and the controller's log
+``CL``).  Keeping the loop in one compiled function is what makes a 30 000-step
+closed loop take milliseconds, and lets the batch simulator call exactly the
+same code per scenario.
 
-Time discretisation (step ``h``, rows ``i = 1..n`` at ``t_i = i*h``):
+Time discretisation (step ``h``, rows ``i = 1..n`` at ``t_i = i*h``;
+docs/physics.md sections 3.5 and 7):
 
-1. the controller samples the (filtered) measurement of row ``i-1`` every
-   ``Q[2]`` steps, updates ``mu_hat`` and holds its command ``u`` (zero-order
-   hold; ``controller.rate = 0`` means every step);
-2. the jaws move exactly under the held command (with the actuator lag, if
-   any): ``x_i``, ``N_i = k*max(x_i, 0)``;
-3. the exact proximal step (docs/physics.md section 3) with ``N_i`` and the free
-   twist ``nu_hat = nu_{i-1} + (-h*g - (V(t_i) - V(t_{i-1})), 0)`` gives
-   ``nu_i`` and the friction ``(F_i, T_i)``; an ideal jaw velocity step is the
-   impulse inside ``V(t_i) - V(t_{i-1})``;
-4. positions ``y_i = y_{i-1} + h*w_i``, ``theta_i = theta_{i-1} + h*om_i``.
+1. the jaws move exactly under the held command ``u`` (lag, acceleration
+   limit, force stall): ``x_i``, ``N_i = min(k*max(x_i, 0), max_force)``;
+2. the exact proximal step with ``N_i`` and the free twist ``nu_hat =
+   nu_{i-1} + (-h*g - (V(t_i) - V(t_{i-1})), 0)`` gives ``nu_i`` and the
+   friction ``(F_i, T_i)``; an ideal jaw velocity step is the impulse inside
+   ``V(t_i) - V(t_{i-1})``;
+3. positions ``y_i = y_{i-1} + h*w_i``, ``theta_i = theta_{i-1} + h*om_i``;
+4. the sensor's analog low-pass, then, every sensor period, a sample with
+   noise and quantisation into the delay line;
+5. every controller period the controller reads the sample that has
+   arrived (``sensor.delay`` after it was taken), updates its estimates and
+   sets ``u`` for the steps that follow (zero-order hold;
+   ``controller.rate = 0`` means every step).
 
-Every row is therefore self-consistent: ``(F_i, M_o_i)`` lies in the limit
-set of ``N_i``, and ``nu_i = 0`` exactly in stick.
+At ``t = 0`` the sensor reads the initial state (the friction the first
+step needs with ``N(0)``) and the controller makes its first call.  Every
+row is self-consistent: ``(F_i, M_o_i)`` lies in the limit set of ``N_i``,
+and ``nu_i = 0`` exactly in stick.
 """
 from __future__ import annotations
 
@@ -33,30 +40,41 @@ from numba import njit
 from ..design.design import Design
 from ..design.motion import motion_segments
 from ..physics.contact import INCIPIENT_ROTATIONAL, STICK, prox_step
-from ..physics.controllers import CONSTANT, CONTROLLERS, command_kernel, demand_kernel
-from ..physics.estimators import ESTIMATORS, KNOWN, update_estimate_kernel
+from ..physics.controllers import CONSTANT, CONTROLLERS, STATE_SIZE, controller_reset, controller_step
+from ..physics.drive import jaw_step, stall
+from ..physics.estimators import ESTIMATORS
+from ..physics.sensing import normal_deviate, quantise
 from ..util import jitcache
 
-__all__ = ["pack", "run", "jaw_velocity_grid", "P_FIELDS", "S_FIELDS", "H_FIELDS", "new_summary", "new_history", "NO_SCHEDULE"]
+__all__ = ["pack", "run", "jaw_velocity_grid", "P_FIELDS", "Q_FIELDS", "S_FIELDS", "H_FIELDS", "CL_FIELDS",
+           "new_summary", "new_history", "new_controller_log", "history_rows", "controller_calls",
+           "NO_SCHEDULE", "OK", "NONFINITE", "NOT_STOPPED", "STOP_SLIP", "STOP_ROTATION"]
 
 #: Names of the entries of the parameter vector ``P``.
 P_FIELDS = ("m", "I", "c", "b", "mu", "k", "g", "k_N", "k_mu", "v", "normal_force", "h", "max_slip",
-            "max_rotation", "tol", "N0", "max_speed", "tau", "alpha")
+            "max_rotation", "tol", "N0", "max_speed", "tau", "alpha", "max_accel", "max_force", "noise_force",
+            "noise_moment", "resolution_force", "resolution_moment", "contact")
 #: Names of the entries of the integer vector ``Q``.
-Q_FIELDS = ("controller", "estimator", "sample_every", "n_steps")
+Q_FIELDS = ("controller", "estimator", "sample_every", "n_steps", "sensor_every", "delay_samples", "seed",
+            "record_every")
 #: Names of the entries of the summary vector ``S``.
 S_FIELDS = ("status", "stopped", "rows", "final_N", "peak_N", "slip", "rotation", "last_slide_row",
             "final_mode", "mean_N", "final_mu_hat", "n_stick", "n_inc_trans", "n_inc_rot", "n_trans",
             "n_rot", "max_abs_slip", "max_abs_rotation", "final_w", "final_om", "mean_N2", "final_F",
-            "final_M_o", "slip_events")
+            "final_M_o", "slip_events", "final_c_hat")
 #: Names of the rows of the history array ``H``.
 H_FIELDS = ("t", "N", "F", "M_o", "w", "om", "slip", "rotation", "x", "mu_hat", "mode", "jaw_velocity",
-            "command")
-
+            "command", "N_meas", "F_meas", "M_o_meas", "u", "c_hat", "jaw_speed")
+#: Names of the rows of the controller log ``CL`` (one column per controller call, from ``t = 0``).
+CL_FIELDS = ("t", "N_meas", "F_meas", "M_o_meas", "u")
 
 # status / stopped codes
 OK, NONFINITE = 0, 1
 NOT_STOPPED, STOP_SLIP, STOP_ROTATION = 0, 1, 2
+
+
+def _every(rate: float | None, h: float) -> int:
+    return int(round(1.0 / (rate * h))) if rate else 1
 
 
 def pack(design: Design):
@@ -65,29 +83,32 @@ def pack(design: Design):
     Returns
     -------
     P : ndarray, float64, shape (len(P_FIELDS),)
-    Q : ndarray, int64, shape (4,)
+    Q : ndarray, int64, shape (len(Q_FIELDS),)
     seg : tuple of three float64 arrays
         Jaw-velocity segments ``(t_start, v_start, accel)`` of
-        :func:`safegrasp.design.motion_segments`.
+        :func:`safegrasp.design.motion.motion_segments`.
     """
-    o, ct, cn, sim, act = design.object, design.contact, design.controller, design.sim, design.actuator
+    o, ct, cn, sim, act, sen = (design.object, design.contact, design.controller, design.sim, design.actuator,
+                                design.sensor)
     h = sim.dt
     ck, ek = CONTROLLERS.index(cn.kind), ESTIMATORS.index(design.estimator.kind)
-    fc = design.sensor.cutoff
+    fc = sen.cutoff
+    opt = lambda x, default: default if x is None else x  # noqa: E731
+    # a sample within a few noise deviations (or one quantisation step) of 0 is no evidence of contact
+    contact = 3.0 * sen.noise_force + sen.resolution_force
     P = np.array([
         o.mass, o.inertia, o.com_offset, ct.width, ct.friction, ct.stiffness, sim.gravity,
-        cn.k_N if cn.k_N is not None else 0.0,
-        cn.k_mu if cn.k_mu is not None else 0.0,
-        cn.v if cn.v is not None else 0.0,
-        cn.normal_force if cn.normal_force is not None else 0.0,
+        opt(cn.k_N, 0.0), opt(cn.k_mu, 0.0), opt(cn.v, 0.0), opt(cn.normal_force, 0.0),
         h, sim.max_slip, sim.max_rotation, sim.incipient_tol,
-        act.initial_normal_force if act.initial_normal_force is not None else 0.0,
-        act.max_speed if act.max_speed is not None else math.inf,
-        act.time_constant,
+        opt(act.initial_normal_force, 0.0), opt(act.max_speed, math.inf), act.time_constant,
         math.exp(-2.0 * math.pi * fc * h) if fc > 0 else 0.0,
+        opt(act.max_accel, math.inf), opt(act.max_force, math.inf), sen.noise_force, sen.noise_moment,
+        sen.resolution_force, sen.resolution_moment, contact,
     ], dtype=np.float64)
-    every = int(round(1.0 / (cn.rate * h))) if cn.rate > 0 else 1
-    Q = np.array([ck, ek, every, sim.n_steps], dtype=np.int64)
+    every = _every(cn.rate, h)
+    s_every = _every(sen.rate, h) if sen.rate is not None else every
+    delay = int(round(sen.delay / (s_every * h)))
+    Q = np.array([ck, ek, every, sim.n_steps, s_every, delay, sen.seed, sim.record_every], dtype=np.int64)
     seg = tuple(np.asarray(a, dtype=np.float64) for a in motion_segments(design))
     return P, Q, seg
 
@@ -96,8 +117,22 @@ def new_summary():
     return np.zeros(len(S_FIELDS))
 
 
-def new_history(n_steps):
-    return np.empty((len(H_FIELDS), n_steps))
+def history_rows(n_steps: int, record_every: int) -> int:
+    """Columns of the history of a run of ``n_steps`` that keeps every ``record_every``-th row (and the last)."""
+    return n_steps // record_every + (1 if n_steps % record_every else 0)
+
+
+def controller_calls(n_steps: int, sample_every: int) -> int:
+    """Controller calls of a run of ``n_steps`` (the first at ``t = 0``)."""
+    return n_steps // sample_every + 1
+
+
+def new_history(n_steps, record_every: int = 1):
+    return np.empty((len(H_FIELDS), history_rows(n_steps, record_every)))
+
+
+def new_controller_log(n_steps, sample_every: int):
+    return np.empty((len(CL_FIELDS), controller_calls(n_steps, sample_every)))
 
 
 #: An empty schedule (closed loop).
@@ -125,16 +160,48 @@ def jaw_velocity_grid(seg_t, seg_v, seg_a, h, n):
 
 
 @njit(cache=True, nogil=True)
-def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, S):
-    """Step one scenario; fill ``S`` (and ``H[:, :rows]`` if ``record``).
+def _sample(buf, j, P, seed, Nf, Ff, Mf):
+    """Sample ``j`` of the sensor: noise and quantisation on the filtered signals, into the delay line."""
+    sN, sM, qF, qM = P[21], P[22], P[23], P[24]
+    if sN > 0.0:
+        Nf = Nf + sN * normal_deviate(seed, j, 0)
+        Ff = Ff + sN * normal_deviate(seed, j, 1)
+    if sM > 0.0:
+        Mf = Mf + sM * normal_deviate(seed, j, 2)
+    slot = j % buf.shape[1]
+    buf[0, slot] = quantise(Nf, qF)
+    buf[1, slot] = quantise(Ff, qF)
+    buf[2, slot] = quantise(Mf, qM)
+
+
+@njit(cache=True, nogil=True)
+def _arrived(buf, j, d):
+    """The sample that has arrived when sample ``j`` is taken: sample ``max(j - d, 0)``."""
+    slot = (j - d if j >= d else 0) % buf.shape[1]
+    return buf[0, slot], buf[1, slot], buf[2, slot]
+
+
+@njit(cache=True, nogil=True)
+def _log_call(CL, k, t, Nm, Fm, Mm, u):
+    CL[0, k] = t
+    CL[1, k] = Nm
+    CL[2, k] = Fm
+    CL[3, k] = Mm
+    CL[4, k] = u
+
+
+@njit(cache=True, nogil=True)
+def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
+    """Step one scenario; fill ``S`` (and ``H``, ``CL`` if ``record``).
 
     ``N_sched``: empty, or the prescribed normal force of every row (open
     loop: the controller is bypassed).  Returns the number of rows stepped.
     """
     m, I, c, b, mu, k, g = P[0], P[1], P[2], P[3], P[4], P[5], P[6]
-    kN, kmu, v, Nc, h = P[7], P[8], P[9], P[10], P[11]
-    max_slip, max_rot, tol, N0, vmax, tau, alpha = P[12], P[13], P[14], P[15], P[16], P[17], P[18]
-    ck, ek, every, n = Q[0], Q[1], Q[2], Q[3]
+    Nc, h = P[10], P[11]
+    max_slip, max_rot, tol, N0, tau, alpha = P[12], P[13], P[14], P[15], P[17], P[18]
+    a_max, f_max = P[19], P[20]
+    ck, every, n, s_every, d, seed, rec = Q[0], Q[2], Q[3], Q[4], Q[5], Q[6], Q[7]
     eps = 1e-9 * h
 
     for q in range(S.size):
@@ -144,17 +211,17 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, S):
     y = 0.0
     th = 0.0
     xd = 0.0
-    if ck == CONSTANT:
-        N = Nc
-    else:
-        N = N0
+    N = Nc if ck == CONSTANT else N0
     x = N / k
     open_loop = N_sched.size > 0
     if open_loop:
         N = N_sched[0]
         x = N / k
-    mu_hat = mu if ek == KNOWN else 0.0
+    closed = ck != CONSTANT and not open_loop
     lag = math.exp(-h / tau) if tau > 0.0 else 0.0
+    cs = np.zeros(STATE_SIZE)
+    controller_reset(cs, P, Q)
+    buf = np.zeros((3, d + 1))
 
     # what the sensor reads at t = 0: the friction the first step needs with N(0)
     j = 0
@@ -164,7 +231,13 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, S):
     Nf = N
     Ff = r0[2]
     Mf = r0[3] + c * r0[2]
+    _sample(buf, 0, P, seed, Nf, Ff, Mf)
+    Nm, Fm, Mm = _arrived(buf, 0, d)
     u = 0.0
+    if closed:
+        u = controller_step(cs, P, Q, 0.0, Nm, Fm, Mm)
+        if record:
+            _log_call(CL, 0, 0.0, Nm, Fm, Mm, u)
     sumN = 0.0
     sumN2 = 0.0
     peakN = 0.0
@@ -174,26 +247,18 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, S):
     rows = 0
     F = 0.0
     Mo = 0.0
+    mu_used = cs[1]
+    r_out = 0
     for i in range(1, n + 1):
         t = i * h
+        u_used = u
+        mu_used = cs[1]
         if open_loop:
             N = N_sched[i - 1]
             x = N / k
-        elif ck != CONSTANT:
-            if (i - 1) % every == 0:
-                mu_hat = update_estimate_kernel(ek, mu_hat, Ff, Mf, Nf, b, mu)
-                u = command_kernel(Nf, demand_kernel(ck, Ff, Mf, mu_hat, kmu, b), kN, v)
-                if u > vmax:
-                    u = vmax
-                elif u < -vmax:
-                    u = -vmax
-            if tau > 0.0:
-                x += u * h + (xd - u) * tau * (1.0 - lag)
-                xd = u + (xd - u) * lag
-            else:
-                x += u * h
-                xd = u
-            N = k * x if x > 0.0 else 0.0
+        elif closed:
+            x, xd = jaw_step(x, xd, u, h, tau, lag, a_max)
+            x, xd, N = stall(x, xd, k, f_max)
         Vt, j = _jaw_velocity(t, j, seg_t, seg_v, seg_a, eps)
         dV = Vt - V_prev
         V_prev = Vt
@@ -209,22 +274,35 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, S):
             Nf = N
             Ff = F
             Mf = Mo
+        if i % s_every == 0:
+            _sample(buf, i // s_every, P, seed, Nf, Ff, Mf)
+            Nm, Fm, Mm = _arrived(buf, i // s_every, d)
+        if closed and i % every == 0:
+            u = controller_step(cs, P, Q, t, Nm, Fm, Mm)
+            if record:
+                _log_call(CL, i // every, t, Nm, Fm, Mm, u)
         rows = i
-        if record:
-            r = i - 1
-            H[0, r] = t
-            H[1, r] = N
-            H[2, r] = F
-            H[3, r] = Mo
-            H[4, r] = w
-            H[5, r] = om
-            H[6, r] = y
-            H[7, r] = th
-            H[8, r] = x
-            H[9, r] = mu_hat
-            H[10, r] = mode
-            H[11, r] = Vt
-            H[12, r] = u
+        if record and (i % rec == 0 or i == n):
+            H[0, r_out] = t
+            H[1, r_out] = N
+            H[2, r_out] = F
+            H[3, r_out] = Mo
+            H[4, r_out] = w
+            H[5, r_out] = om
+            H[6, r_out] = y
+            H[7, r_out] = th
+            H[8, r_out] = x
+            H[9, r_out] = mu_used
+            H[10, r_out] = mode
+            H[11, r_out] = Vt
+            H[12, r_out] = u_used
+            H[13, r_out] = Nm
+            H[14, r_out] = Fm
+            H[15, r_out] = Mm
+            H[16, r_out] = u
+            H[17, r_out] = cs[2]
+            H[18, r_out] = xd
+            r_out += 1
         sumN += N
         sumN2 += N * N
         if N > peakN:
@@ -240,15 +318,21 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, S):
             S[16] = abs(y)
         if abs(th) > S[17]:
             S[17] = abs(th)
+        stop = False
         if not (math.isfinite(w) and math.isfinite(om) and math.isfinite(x) and math.isfinite(N)
                 and math.isfinite(y) and math.isfinite(th) and math.isfinite(F) and math.isfinite(Mo)):
             S[0] = NONFINITE
-            break
-        if abs(y) > max_slip:
+            stop = True
+        elif abs(y) > max_slip:
             S[1] = STOP_SLIP
-            break
-        if abs(th) > max_rot:
+            stop = True
+        elif abs(th) > max_rot:
             S[1] = STOP_ROTATION
+            stop = True
+        if stop:
+            if record and i % rec != 0 and i != n:   # the last row stepped is always in the history
+                r_out = _record_last(H, r_out, t, N, F, Mo, w, om, y, th, x, mu_used, mode, Vt, u_used, Nm, Fm,
+                                     Mm, u, cs[2], xd)
             break
     S[2] = rows
     S[3] = N
@@ -258,13 +342,22 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, S):
     S[7] = last_slide
     S[8] = mode
     S[9] = sumN / rows
-    S[10] = mu_hat
+    S[10] = mu_used
     S[18] = w
     S[19] = om
     S[20] = sumN2 / rows
     S[21] = F
     S[22] = Mo
-    return rows
+    S[24] = cs[2]
+    return r_out if record else rows
+
+
+@njit(cache=True, nogil=True)
+def _record_last(H, r, t, N, F, Mo, w, om, y, th, x, mu_hat, mode, Vt, command, Nm, Fm, Mm, u, c_hat, xd):
+    vals = (t, N, F, Mo, w, om, y, th, x, mu_hat, float(mode), Vt, command, Nm, Fm, Mm, u, c_hat, xd)
+    for q in range(len(vals)):
+        H[q, r] = vals[q]
+    return r + 1
 
 
 # numba caches per file; compiled callers embed code from other modules

@@ -20,12 +20,13 @@ from ..design.design import Design
 from ..errors import DesignError, SimulationError
 from ..physics.contact import MODES
 from ..util.io import atomic_write_text, write_csv
+from ..util.memory import check_fits
 from . import kernel
 
 __all__ = ["simulate", "SimulationResult", "summary_from_vector", "normal_force_schedule"]
 
 
-def summary_from_vector(S, h: float, max_slip: float, max_rotation: float) -> dict:
+def summary_from_vector(S, h: float, max_slip: float, max_rotation: float, max_normal_force=None) -> dict:
     """The JSON-serialisable summary dict from a kernel summary vector ``S``.
 
     Shared by :class:`SimulationResult` and the batch simulator so that both
@@ -63,6 +64,9 @@ def summary_from_vector(S, h: float, max_slip: float, max_rotation: float) -> di
         "final_friction": f["final_F"],
         "final_moment": f["final_M_o"],
         "slip_events": int(f["slip_events"]),
+        "final_c_hat": f["final_c_hat"],
+        "crushed": bool(max_normal_force is not None and f["peak_N"] > max_normal_force),
+        "crush_margin": None if max_normal_force is None else float(max_normal_force - f["peak_N"]),
         "duration": t_end,
         "steps": rows,
         "stopped": stopped,
@@ -100,7 +104,24 @@ class SimulationResult:
     jaw_velocity : ndarray
         Jaw (gripper) velocity, up positive (m/s).
     command : ndarray
-        Held closing-speed command of the controller (m/s).
+        The closing-speed command that acted during the step ending at the row (m/s).
+    N_meas, F_meas, M_o_meas : ndarray
+        The measurement that has reached the controller at the row: sampled,
+        noisy, quantised and delayed (N, N, N m; ``sensor`` keys).
+    u : ndarray
+        The controller's command after its call at the row (held from the row
+        on; between calls the held value), m/s.
+    c_hat : ndarray
+        The controller's CoM-offset estimate after its call at the row (m; 0 for
+        laws without one).
+    jaw_speed : ndarray
+        The jaw's actual closing speed (m/s) after the actuator's lag,
+        acceleration limit and stall.
+    controller_log : dict of ndarray
+        Every controller call from ``t = 0``: ``t``, ``N_meas``, ``F_meas``,
+        ``M_o_meas`` (what it read) and ``u`` (what it commanded) -- the exact
+        input and output sequence of the controller (empty for open loop or a
+        constant grip).
     status : str
         ``"completed"`` (ran to ``sim.duration``) or ``"stopped"`` (ended
         early by ``sim.max_slip`` or ``sim.max_rotation``); a run whose state
@@ -123,6 +144,13 @@ class SimulationResult:
     mode: np.ndarray
     jaw_velocity: np.ndarray
     command: np.ndarray
+    N_meas: np.ndarray
+    F_meas: np.ndarray
+    M_o_meas: np.ndarray
+    u: np.ndarray
+    c_hat: np.ndarray
+    jaw_speed: np.ndarray
+    controller_log: dict
     status: str
     message: str
     summary_values: dict = field(repr=False, default_factory=dict)
@@ -158,15 +186,25 @@ class SimulationResult:
         return dict(self.summary_values)
 
     def write(self, directory: str | Path) -> list[Path]:
-        """Write ``history.csv`` and ``summary.json`` into ``directory`` (atomically)."""
+        """Write ``history.csv``, ``controller.csv`` and ``summary.json`` into ``directory`` (atomically).
+
+        ``history.csv`` has one row per kept row (``sim.record_every``) and the
+        columns ``t, N, F, M_o, w, om, slip, rotation, x, mu_hat, jaw_velocity,
+        command, N_meas, F_meas, M_o_meas, u, c_hat, jaw_speed, mode``;
+        ``controller.csv`` is :attr:`controller_log` (``t, N_meas, F_meas,
+        M_o_meas, u``), one row per controller call from ``t = 0``.
+        """
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
         cols = {"t": self.t, "N": self.N, "F": self.F, "M_o": self.M_o, "w": self.w, "om": self.om,
                 "slip": self.slip, "rotation": self.rotation, "x": self.x, "mu_hat": self.mu_hat,
-                "jaw_velocity": self.jaw_velocity, "command": self.command}
+                "jaw_velocity": self.jaw_velocity, "command": self.command, "N_meas": self.N_meas,
+                "F_meas": self.F_meas, "M_o_meas": self.M_o_meas, "u": self.u, "c_hat": self.c_hat,
+                "jaw_speed": self.jaw_speed}
         p1 = write_csv(d / "history.csv", cols, extra={"mode": self.modes})
-        p2 = atomic_write_text(d / "summary.json", json.dumps(self.summary(), indent=2) + "\n")
-        return [p1, p2]
+        p2 = write_csv(d / "controller.csv", self.controller_log)
+        p3 = atomic_write_text(d / "summary.json", json.dumps(self.summary(), indent=2) + "\n")
+        return [p1, p2, p3]
 
 
 def normal_force_schedule(design: Design, t, N) -> np.ndarray:
@@ -211,29 +249,40 @@ def simulate(design: Design, normal_force=None) -> SimulationResult:
     """
     P, Q, seg = kernel.pack(design)
     n = int(Q[3])
-    sched = kernel.NO_SCHEDULE
-    if normal_force is not None:
-        if isinstance(normal_force, tuple) and len(normal_force) == 2:
-            sched = normal_force_schedule(design, *normal_force)
-        else:
-            sched = np.ascontiguousarray(normal_force, dtype=float)
-            if sched.shape != (n,) or not (np.all(np.isfinite(sched)) and np.all(sched >= 0)):
-                raise DesignError(f"normal_force = array of shape {sched.shape}: must hold {n} finite values "
-                                  ">= 0 (one per row t_i = i*dt), or be a pair (t, N)")
-    H = kernel.new_history(n)
+    sched = _schedule(design, normal_force, n)
+    every, rec = int(Q[2]), int(Q[7])
+    rows_kept = kernel.history_rows(n, rec)
+    check_fits(8.0 * (len(kernel.H_FIELDS) * rows_kept + len(kernel.CL_FIELDS) * kernel.controller_calls(n, every)),
+               "sim.record_every", rec, f"the history of {n} steps ({rows_kept} rows kept)",
+               "keep fewer rows (sim.record_every), or shorten sim.duration / lengthen sim.dt")
+    H = kernel.new_history(n, rec)
+    CL = kernel.new_controller_log(n, every)
     S = kernel.new_summary()
-    rows = kernel.run(P, Q, seg[0], seg[1], seg[2], sched, True, H, S)
+    kept = kernel.run(P, Q, seg[0], seg[1], seg[2], sched, True, H, CL, S)
     sim = design.sim
-    summ = summary_from_vector(S, sim.dt, sim.max_slip, sim.max_rotation)
+    summ = summary_from_vector(S, sim.dt, sim.max_slip, sim.max_rotation, design.object.max_normal_force)
     summ["open_loop"] = normal_force is not None
     if int(S[0]) != kernel.OK:
         raise SimulationError(f"simulation of {design.name}: {summ['stopped']} "
-                              f"(N = {H[1, rows - 1]:.6g} N, slip = {H[6, rows - 1]:.6g} m)")
-    Hs = H[:, :rows]
+                              f"(N = {H[1, kept - 1]:.6g} N, slip = {H[6, kept - 1]:.6g} m)")
+    Hs = dict(zip(kernel.H_FIELDS, H[:, :kept]))
+    calls = 0 if (normal_force is not None or design.controller.kind == "constant") else int(S[2]) // every + 1
+    log = dict(zip(kernel.CL_FIELDS, CL[:, :calls]))
     msg = summ["stopped"] or (f"held in {summ['final_mode']}" if summ["held"]
                               else f"still sliding ({summ['final_mode']}) at the end")
-    return SimulationResult(
-        design=design, t=Hs[0], N=Hs[1], F=Hs[2], M_o=Hs[3], w=Hs[4], om=Hs[5], slip=Hs[6],
-        rotation=Hs[7], x=Hs[8], mu_hat=Hs[9], mode=Hs[10].astype(np.int64), jaw_velocity=Hs[11],
-        command=Hs[12], status=st.STOPPED if summ["stopped"] else st.COMPLETED, message=msg,
-        summary_values=summ)
+    Hs["mode"] = Hs["mode"].astype(np.int64)
+    return SimulationResult(design=design, **Hs, controller_log=log,
+                            status=st.STOPPED if summ["stopped"] else st.COMPLETED, message=msg, summary_values=summ)
+
+
+def _schedule(design: Design, normal_force, n: int) -> np.ndarray:
+    """The open-loop normal force of every row, or the kernel's empty schedule (closed loop)."""
+    if normal_force is None:
+        return kernel.NO_SCHEDULE
+    if isinstance(normal_force, tuple) and len(normal_force) == 2:
+        return normal_force_schedule(design, *normal_force)
+    sched = np.ascontiguousarray(normal_force, dtype=float)
+    if sched.shape != (n,) or not (np.all(np.isfinite(sched)) and np.all(sched >= 0)):
+        raise DesignError(f"normal_force = array of shape {sched.shape}: must hold {n} finite values "
+                          ">= 0 (one per row t_i = i*dt), or be a pair (t, N)")
+    return sched

@@ -61,15 +61,15 @@ _DEPENDS = {
 _DEPENDS["limit_surface"] = _DEPENDS["force"]
 
 _STATUS_TEXT = {
-    "fails_above": "holds at lo and stops holding at the critical value",
-    "fails_below": "fails already at lo and holds from the critical value up",
-    "holds_over_range": "holds at every value tried in [lo, hi]: no critical value in the range",
-    "fails_over_range": "fails already at lo and at every value tried in [lo, hi]: no critical value in the range",
+    st.FAILS_ABOVE: "holds at lo and stops holding at the critical value",
+    st.FAILS_BELOW: "fails already at lo and holds from the critical value up",
+    st.HOLDS_OVER_RANGE: "holds at every value tried in [lo, hi]: no critical value in the range",
+    st.FAILS_OVER_RANGE: "fails already at lo and at every value tried in [lo, hi]: no critical value in the range",
 }
 
 
 @dataclass
-class CriticalResult:
+class CriticalResult(st.ResultStatus):
     """Where the outcome of a design changes along one parameter.
 
     Attributes
@@ -270,7 +270,7 @@ def critical_value(design: Design, param: str = "object.com_offset", lo: float |
     analytic, note = analytic_critical(design, param, lo, hi)
     change = np.flatnonzero(held != held[0])
     if change.size == 0:
-        status = "holds_over_range" if held[0] else "fails_over_range"
+        status = st.HOLDS_OVER_RANGE if held[0] else st.FAILS_OVER_RANGE
         return CriticalResult(param, None, analytic, None, sims, status, lo, hi, tol, note, values, held,
                               float(min_stick))
     h0 = bool(held[0])
@@ -278,6 +278,6 @@ def critical_value(design: Design, param: str = "object.com_offset", lo: float |
         lambda x: bool(_holds(design, param, np.array([x]), float(min_stick), False)[0]) == h0,
         float(values[change[0] - 1]), float(values[change[0]]), tol, max_steps=10_000)
     sims += steps
-    status = "fails_above" if h0 else "fails_below"
+    status = st.FAILS_ABOVE if h0 else st.FAILS_BELOW
     return CriticalResult(param, 0.5 * (a + b), analytic, (a, b), sims, status, lo, hi, tol, note, values, held,
                           float(min_stick))

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..simulation.batch import simulate_batch
 from ..physics.contact import MODES
+from .. import status as st
 from ..design.design import Design
 from ..errors import DesignError
 
@@ -31,7 +32,7 @@ __all__ = ["estimator_study", "EstimatorStudy"]
 
 
 @dataclass
-class EstimatorStudy:
+class EstimatorStudy(st.ResultStatus):
     """Final friction estimates of a closed loop over CoM offsets.
 
     Attributes
@@ -59,10 +60,17 @@ class EstimatorStudy:
     mode_share: np.ndarray = field(repr=False)
     held: np.ndarray = field(repr=False)
     final_normal_force: np.ndarray = field(repr=False)
+    status: str = st.COMPLETED
+
+    @property
+    def message(self) -> str:
+        """One line: the largest underestimate of mu per estimator."""
+        worst = ", ".join(f"{e} {-float(np.min(self.bias[j])):.3g}" for j, e in enumerate(self.estimators))
+        return f"largest underestimate of mu = {self.mu:g} over {self.offsets.size} offsets: {worst}"
 
     def summary(self) -> dict:
         """JSON-serialisable dict: per estimator, the arrays against ``offsets``."""
-        out = {"offsets": self.offsets.tolist(), "mu": self.mu, "modes": list(MODES), "estimators": {}}
+        out = {"status": self.status, "message": self.message, "offsets": self.offsets.tolist(), "mu": self.mu, "modes": list(MODES), "estimators": {}}
         for j, e in enumerate(self.estimators):
             out["estimators"][e] = {
                 "mu_hat": self.mu_hat[j].tolist(), "bias": self.bias[j].tolist(),

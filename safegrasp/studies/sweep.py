@@ -37,14 +37,14 @@ from statistics import NormalDist
 
 import numpy as np
 
-from ..version import __version__
-from ..simulation.batch import TABLE_COLUMNS, check_scenarios, simulate_batch
+from .. import status as st
 from ..design.design import Design
-from ..design.schema import split_key
+from ..design.schema import SCHEMA, split_key
 from ..errors import DesignError, SolverError
+from ..simulation.batch import TABLE_COLUMNS, check_scenarios, simulate_batch, with_noise_seeds
 from ..util.io import atomic_write_bytes, atomic_write_json, read_csv, write_csv
 from ..util.progress import Progress
-from ..design.schema import SCHEMA
+from ..version import __version__
 
 __all__ = ["sweep", "SweepResult", "parse_grid", "monte_carlo_scenarios", "grid_scenarios", "wilson_interval",
            "run_chunk", "read_table", "QUANTILE_LEVELS"]
@@ -52,8 +52,8 @@ __all__ = ["sweep", "SweepResult", "parse_grid", "monte_carlo_scenarios", "grid_
 #: Quantile levels reported for slip, rotation and peak normal force.
 QUANTILE_LEVELS = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
 _STR_COLS = ("final_mode", "stopped")
-_BOOL_COLS = ("held",)
-_INT_COLS = ("scenario", "steps", "status", "slip_events")
+_BOOL_COLS = ("held", "crushed")
+_INT_COLS = ("scenario", "steps", "status", "slip_events", "sensor.seed")
 DEFAULT_CHUNK = 250
 
 
@@ -201,7 +201,7 @@ def _concat(parts: list[dict]) -> dict:
 # --------------------------------------------------------------------------
 
 @dataclass
-class SweepResult:
+class SweepResult(st.ResultStatus):
     """Outcome of a sweep.
 
     Attributes
@@ -213,6 +213,10 @@ class SweepResult:
     held_fraction : float
     held_interval : tuple of float
         Wilson 95 % interval of the held fraction.
+    crushed_fraction : float
+        Fraction whose peak normal force exceeded ``object.max_normal_force``.
+    crushed_interval : tuple of float
+        Its Wilson 95 % interval.
     quantiles : dict
         ``levels`` and the quantiles of ``slip`` (m), ``rotation`` (rad) and
         ``peak_normal_force`` (N) at those levels.
@@ -225,6 +229,8 @@ class SweepResult:
     samples: int
     held_fraction: float
     held_interval: tuple
+    crushed_fraction: float
+    crushed_interval: tuple
     quantiles: dict
     keys: list
     mode: str
@@ -233,13 +239,23 @@ class SweepResult:
     computed_chunks: int
     skipped_chunks: int
     directory: Path | None = None
+    status: str = st.COMPLETED
+
+    @property
+    def message(self) -> str:
+        """One line: the held fraction with its interval."""
+        lo, hi = self.held_interval
+        return (f"held {self.held_fraction:.4g} of {self.samples} scenarios (95 % interval {lo:.4g} to {hi:.4g}); "
+                f"{self.computed_chunks} chunks computed, {self.skipped_chunks} resumed")
 
     def summary(self) -> dict:
         """JSON-serialisable summary (what ``safegrasp sweep --json`` prints)."""
         t = self.table
         return {
-            "samples": self.samples, "held": int(np.sum(t["held"])), "held_fraction": self.held_fraction,
-            "held_interval": list(self.held_interval), "confidence": 0.95, "quantiles": self.quantiles,
+            "status": self.status, "message": self.message, "samples": self.samples, "held": int(np.sum(t["held"])), "held_fraction": self.held_fraction,
+            "held_interval": list(self.held_interval), "crushed": int(np.sum(t["crushed"])),
+            "crushed_fraction": self.crushed_fraction, "crushed_interval": list(self.crushed_interval),
+            "confidence": 0.95, "quantiles": self.quantiles,
             "stopped": {c: int(np.sum(t["stopped"] == c)) for c in ("slip", "rotation", "non-finite")},
             "mode": self.mode, "seed": self.seed, "keys": self.keys, "chunks": self.chunks,
             "computed_chunks": self.computed_chunks, "skipped_chunks": self.skipped_chunks,
@@ -360,26 +376,11 @@ def sweep(design: Design, samples: int | None = None, seed: int = 0, grid=None, 
         directory holding a sweep with other arguments, or an unreachable
         scheduler.
     """
-    if (samples is None) == (not grid):
-        raise DesignError("sweep: give either samples (Monte Carlo over [uncertainty]) or a grid, not both")
-    if not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
-        raise DesignError(f"chunk_size = {chunk_size}: must be a whole number >= 1")
-    if workers is not None and (not isinstance(workers, (int, np.integer)) or workers < 0):
-        raise DesignError(f"workers = {workers}: must be a whole number >= 0")
-    if fmt not in ("auto", "parquet", "csv"):
-        raise DesignError(f'fmt = "{fmt}": must be "auto", "parquet" or "csv"')
-    if fmt == "parquet" and not _have_pyarrow():
-        raise DesignError("fmt = \"parquet\": needs pyarrow; install it with pip install 'safegrasp[parquet]'")
-    if samples is not None:
-        mode, gridspec = "monte_carlo", None
-        scen = monte_carlo_scenarios(design, samples, int(seed))
-    else:
-        mode = "grid"
-        gridspec = [parse_grid(g) if isinstance(g, str) else (str(g[0]), float(g[1]), float(g[2]), int(g[3]))
-                    for g in grid]
-        scen = grid_scenarios(gridspec)
-        seed = None
+    _check_arguments(samples, grid, chunk_size, workers, fmt)
+    mode, gridspec, scen, seed = _scenarios(design, samples, seed, grid)
     n = len(next(iter(scen.values())))
+    # every scenario's noise stream from its global number: the same on any number of workers or chunks
+    scen = with_noise_seeds(design, n, scen)
     # validate every scenario now (fast), before any process starts
     check_scenarios(design, scen)
     n_chunks = -(-n // chunk_size)
@@ -389,36 +390,14 @@ def sweep(design: Design, samples: int | None = None, seed: int = 0, grid=None, 
         return {k: v[s] for k, v in scen.items()}, i * chunk_size
 
     fmt = ("parquet" if _have_pyarrow() else "csv") if fmt == "auto" else fmt
-    parts: dict[int, dict] = {}
     d = Path(directory) if directory is not None else None
+    parts: dict[int, dict] = {}
     if d is not None:
         args = json.loads(json.dumps({"design": design.values, "mode": mode, "samples": samples, "seed": seed,
                                       "grid": gridspec, "chunk_size": int(chunk_size)}))
-        man = d / "manifest.json"
-        if man.exists():
-            old = json.loads(man.read_text(encoding="utf-8"))
-            if old.get("arguments") != args:
-                diff = [k for k in args if old.get("arguments", {}).get(k) != args[k]]
-                raise DesignError(f"directory = {d}: holds a sweep with other arguments ({', '.join(diff)}); "
-                                  "rerun with the same arguments to resume, or choose another -o DIR")
-            fmt = old.get("format", fmt)
-            if fmt == "parquet" and not _have_pyarrow():
-                raise DesignError(f"directory = {d}: its chunks are Parquet and pyarrow is not installed "
-                                  "(pip install 'safegrasp[parquet]')")
-        else:
-            atomic_write_json(man, {"safegrasp_sweep": 1, "safegrasp_version": __version__, "arguments": args,
-                                    "format": fmt, "samples": n, "chunks": n_chunks, "keys": list(scen),
-                                    "design_name": design.name})
-        for i in range(n_chunks):
-            p = d / "chunks" / f"chunk-{i:05d}.{fmt}"
-            if p.exists():
-                try:
-                    cols = read_table(p)
-                    want = chunk(i)[0]
-                    if all(np.array_equal(cols[k], want[k]) for k in want):
-                        parts[i] = cols
-                except Exception:  # unreadable (not ours): compute it again
-                    pass
+        fmt = _open_directory(d, args, fmt, {"samples": n, "chunks": n_chunks, "keys": list(scen),
+                                             "design_name": design.name})
+        parts = _finished_chunks(d, fmt, n_chunks, chunk)
     skipped = len(parts)
     todo = [i for i in range(n_chunks) if i not in parts]
     with Progress(n, f"sweep {design.name}", enabled=progress) as bar:
@@ -435,14 +414,78 @@ def sweep(design: Design, samples: int | None = None, seed: int = 0, grid=None, 
                 if on_chunk is not None:
                     on_chunk(i, cols)
     table = _concat([parts[i] for i in range(n_chunks)])
-    k = int(np.sum(table["held"]))
-    res = SweepResult(table=table, samples=n, held_fraction=k / n, held_interval=wilson_interval(k, n),
-                      quantiles={"levels": list(QUANTILE_LEVELS), "slip": _quantiles(table["slip"]),
-                                 "rotation": _quantiles(table["rotation"]),
-                                 "peak_normal_force": _quantiles(table["peak_normal_force"])},
-                      keys=list(scen), mode=mode, seed=seed, chunks=n_chunks, computed_chunks=len(todo),
-                      skipped_chunks=skipped, directory=d)
+    res = _result(table, list(scen), mode, seed, n_chunks, len(todo), skipped, d)
     if d is not None:
         _write_table(d / f"results.{fmt}", table, fmt)
         atomic_write_json(d / "summary.json", res.summary())
     return res
+
+
+def _check_arguments(samples, grid, chunk_size, workers, fmt):
+    if (samples is None) == (not grid):
+        raise DesignError("sweep: give either samples (Monte Carlo over [uncertainty]) or a grid, not both")
+    if not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
+        raise DesignError(f"chunk_size = {chunk_size}: must be a whole number >= 1")
+    if workers is not None and (not isinstance(workers, (int, np.integer)) or workers < 0):
+        raise DesignError(f"workers = {workers}: must be a whole number >= 0")
+    if fmt not in ("auto", "parquet", "csv"):
+        raise DesignError(f'fmt = "{fmt}": must be "auto", "parquet" or "csv"')
+    if fmt == "parquet" and not _have_pyarrow():
+        raise DesignError("fmt = \"parquet\": needs pyarrow; install it with pip install 'safegrasp[parquet]'")
+
+
+def _scenarios(design, samples, seed, grid):
+    """``(mode, grid spec, scenario columns, seed)``: Monte Carlo draws or the Cartesian grid."""
+    if samples is not None:
+        return "monte_carlo", None, monte_carlo_scenarios(design, samples, int(seed)), seed
+    gridspec = [parse_grid(g) if isinstance(g, str) else (str(g[0]), float(g[1]), float(g[2]), int(g[3]))
+                for g in grid]
+    return "grid", gridspec, grid_scenarios(gridspec), None
+
+
+def _open_directory(d: Path, args: dict, fmt: str, info: dict) -> str:
+    """Check or write the manifest of a sweep directory; returns the table format of its chunks."""
+    man = d / "manifest.json"
+    if not man.exists():
+        atomic_write_json(man, {"safegrasp_sweep": 1, "safegrasp_version": __version__, "arguments": args,
+                                "format": fmt, **info})
+        return fmt
+    old = json.loads(man.read_text(encoding="utf-8"))
+    if old.get("arguments") != args:
+        diff = [k for k in args if old.get("arguments", {}).get(k) != args[k]]
+        raise DesignError(f"directory = {d}: holds a sweep with other arguments ({', '.join(diff)}); "
+                          "rerun with the same arguments to resume, or choose another -o DIR")
+    fmt = old.get("format", fmt)
+    if fmt == "parquet" and not _have_pyarrow():
+        raise DesignError(f"directory = {d}: its chunks are Parquet and pyarrow is not installed "
+                          "(pip install 'safegrasp[parquet]')")
+    return fmt
+
+
+def _finished_chunks(d: Path, fmt: str, n_chunks: int, chunk) -> dict:
+    """The chunks an earlier run finished (readable and holding exactly the scenarios of that chunk)."""
+    parts = {}
+    for i in range(n_chunks):
+        p = d / "chunks" / f"chunk-{i:05d}.{fmt}"
+        if p.exists():
+            try:
+                cols = read_table(p)
+                want = chunk(i)[0]
+                if all(np.array_equal(cols[k], want[k]) for k in want):
+                    parts[i] = cols
+            except Exception:  # unreadable (not ours): compute it again
+                pass
+    return parts
+
+
+def _result(table, keys, mode, seed, n_chunks, computed, skipped, d) -> SweepResult:
+    n = len(table["scenario"])
+    k = int(np.sum(table["held"]))
+    kc = int(np.sum(table["crushed"]))
+    return SweepResult(table=table, samples=n, held_fraction=k / n, held_interval=wilson_interval(k, n),
+                       crushed_fraction=kc / n, crushed_interval=wilson_interval(kc, n),
+                       quantiles={"levels": list(QUANTILE_LEVELS), "slip": _quantiles(table["slip"]),
+                                  "rotation": _quantiles(table["rotation"]),
+                                  "peak_normal_force": _quantiles(table["peak_normal_force"])},
+                       keys=keys, mode=mode, seed=seed, chunks=n_chunks, computed_chunks=computed,
+                       skipped_chunks=skipped, directory=d)

@@ -15,21 +15,37 @@ Lower bound
     requirement :func:`safegrasp.bounds.requirement.requirement`, which the
     bound's solvers are tested against), because a solver call per
     validation scenario would dominate the run time.
+Set-up
+    :func:`prepare` is the first phase of :func:`safegrasp.tuning.tune.tune`:
+    the design with the controller kind and rate to tune, the gain ranges
+    (``v`` capped by the actuator's speed, ``k_N`` by the stability margin at
+    the stiffest scenario), both scenario sets with their lower bounds, and
+    the starts (:func:`heuristic_starts`) -- a :class:`TuningSetup`.
 """
 from __future__ import annotations
 
 import itertools
+import math
+from dataclasses import dataclass
 
 import numpy as np
 
+from .. import status as st
 from ..bounds.requirement import least_envelope, objective_value, requirement
 from ..design.design import Design
-from ..errors import SolverError
+from ..errors import DesignError, SolverError
+from ..linear.force_loop import max_k_N
+from ..physics.closed_form import settled_force
+from ..physics.contact import n_min
+from ..physics.controllers import PAPER_GAINS
 
-__all__ = ["SCENARIO_KEYS", "scenario_set", "validation_scenarios", "lower_bounds"]
+__all__ = ["SCENARIO_KEYS", "GAINS", "scenario_set", "validation_scenarios", "lower_bounds", "heuristic_starts",
+           "TuningSetup", "prepare"]
 
 #: The keys of a scenario (the uncertain parameters the tuner varies).
 SCENARIO_KEYS = ("object.mass", "object.inertia", "object.com_offset", "contact.friction", "contact.stiffness")
+#: The tuned gains, in the order of the tuner's variables.
+GAINS = ("k_N", "k_mu", "v")
 
 
 def _ranges(design: Design) -> dict:
@@ -94,3 +110,127 @@ def lower_bounds(design: Design, scenarios: list[dict]) -> tuple[np.ndarray, lis
                          "its pointwise requirement is used as the bound")
         out.append(objective_value(E, "mean"))
     return np.array(out), notes
+
+
+def heuristic_starts(design: Design, scen: list[dict], lo, hi):
+    """Starts besides the paper's: the settled-force heuristic and a fast-closing point."""
+    b, g = design.contact.width, design.sim.gravity
+    nom = design.scalar_nominal
+    kind = design.controller.kind
+    worst = 0.0
+    need = []
+    for sc in scen:
+        v = dict(nom)
+        v.update(sc)
+        m, c, mu = v["object.mass"], v["object.com_offset"], v["contact.friction"]
+        Nm = n_min(0.0, c, m, mu, b, g)
+        dem = settled_force(kind, 1.0, lo[1], 0.0, m, mu, b, c, 0.0, g)   # k_mu*demand with v = 0
+        need.append(1.05 * Nm - dem)
+        worst = max(worst, Nm)
+    gap = max(max(need), 0.01 * worst)       # v/k_N that holds every scenario with 5 % to spare
+    v1 = math.sqrt(lo[2] * hi[2]) if hi[2] > lo[2] else lo[2]
+    v2 = 0.8 * hi[2] + 0.2 * lo[2]
+    out = []
+    for v_, kmu in ((v1, lo[1]), (v2, min(hi[1], lo[1] + 0.05 * (hi[1] - lo[1]) + 0.02))):
+        kN = min(max(v_ / gap, lo[0]), hi[0])
+        out.append({"k_N": kN, "k_mu": kmu, "v": v_})
+    return out
+
+
+@dataclass(eq=False)
+class TuningSetup:
+    """What the phases of :func:`~safegrasp.tuning.tune.tune` read and never change (``notes`` collects)."""
+    design: Design               # the input design with the controller kind and rate to tune
+    lo: np.ndarray               # gain ranges (k_N, k_mu, v): k_N capped by the stability limit, v by max_speed
+    hi: np.ndarray
+    zlo: np.ndarray              # the same in the NLP's variables (log k_N, k_mu, log v)
+    zhi: np.ndarray
+    k_N_limit: float             # largest k_N with the stability margin at the stiffest scenario
+    scenarios: list              # the tuning scenarios (corners, centre, random draws) and their lower bounds
+    bounds: np.ndarray
+    val_scenarios: list          # the random validation scenarios and their lower bounds
+    val_bounds: np.ndarray
+    starts: list                 # gains to start from, the paper's first
+    paper_gains: dict            # the paper's gains as validated (v capped by actuator.max_speed)
+    notes: list
+    n_random: int                # the random tuning scenarios asked for, and their seed
+    seed: int
+
+
+def _design_to_tune(design: Design, controller: str | None, rate: float | None) -> Design:
+    """The design with the controller kind and rate to tune (the paper's gains where it has none)."""
+    kind = controller or design.controller.kind
+    if kind not in ("force", "limit_surface"):
+        raise DesignError(f'controller = "{kind}": tuning needs a feedback law, "force" or "limit_surface"')
+    over = {"controller.kind": kind}
+    if rate is not None:
+        over["controller.rate"] = float(rate)
+    for k in GAINS:   # a "constant" design has no gains yet: start from the paper's
+        if design.get(f"controller.{k}") is None:
+            over[f"controller.{k}"] = PAPER_GAINS[k]
+    return design.replace(over)
+
+
+def _gain_ranges(d: Design):
+    """``(lo, hi)`` of ``(k_N, k_mu, v)`` from ``[tuning]``, ``v`` capped by ``actuator.max_speed``."""
+    tn = d.tuning
+    lo = np.array([tn.k_N[0], tn.k_mu[0], tn.v[0]])
+    hi = np.array([tn.k_N[1], tn.k_mu[1], tn.v[1]])
+    vmax = d.actuator.max_speed
+    if vmax is not None:
+        hi[2] = min(hi[2], vmax)
+        if hi[2] < lo[2]:
+            raise DesignError(f"tuning.v = {list(tn.v)}: the range lies above actuator.max_speed = {vmax:g} m/s")
+    return lo, hi
+
+
+def _stability_limit(d: Design, scenarios: list[dict], lo, hi) -> float:
+    """``max_k_N`` at the stiffest scenario (stability margin ``[tuning]``); caps ``hi[0]`` in place."""
+    tn = d.tuning
+    k_max = max([sc.get("contact.stiffness", d.contact.stiffness) for sc in scenarios])
+    kN_lim = max_k_N(d, tn.stability_margin, stiffness=k_max)
+    hi[0] = min(hi[0], kN_lim)
+    if hi[0] < lo[0]:
+        raise SolverError(f"infeasible: the stability margin {tn.stability_margin:g} at controller.rate = "
+                          f"{d.controller.rate:g} Hz needs k_N <= {kN_lim:.4g} m/(N s), below tuning.k_N = "
+                          f"{list(tn.k_N)}", status=st.INFEASIBLE)
+    return kN_lim
+
+
+def _paper_gains(d: Design, notes: list) -> dict:
+    """The paper's gains as validated: ``v`` capped by ``actuator.max_speed`` (with a note)."""
+    paper_g = dict(PAPER_GAINS)
+    vmax = d.actuator.max_speed
+    if vmax is not None and paper_g["v"] > vmax:
+        paper_g["v"] = float(vmax)
+        notes.append(f"the paper's v = {PAPER_GAINS['v']:g} m/s exceeds actuator.max_speed = {vmax:g} m/s: "
+                     "the paper's gains are validated with v = actuator.max_speed")
+    return paper_g
+
+
+def _log_box(x):
+    return np.array([math.log(x[0]), x[1], math.log(x[2])])
+
+
+def prepare(design: Design, controller: str | None, rate: float | None, scenarios: int, seed: int,
+            n_validation: int, n_starts: int) -> TuningSetup:
+    """The first phase of tuning: the design to tune, ranges, scenario sets, lower bounds, stability limit, starts.
+
+    Raises :class:`~safegrasp.errors.DesignError` for a controller that
+    cannot be tuned or an empty ``v`` range, and
+    :class:`~safegrasp.errors.SolverError` (``status="infeasible"``) when the
+    stability margin leaves no ``k_N`` in the range.
+    """
+    d = _design_to_tune(design, controller, rate)
+    lo, hi = _gain_ranges(d)
+    scen = scenario_set(d, scenarios, seed)
+    val_scen = validation_scenarios(d, max(int(n_validation), 200), seed)
+    if not d.uncertainty.ranges():
+        val_scen = val_scen[:1]
+    kN_lim = _stability_limit(d, scen + val_scen, lo, hi)   # stability: k_N <= K/k for every stiffness
+    lb_all, notes = lower_bounds(d, scen + val_scen)
+    starts = [dict(PAPER_GAINS)] + heuristic_starts(d, scen, lo, hi)
+    return TuningSetup(design=d, lo=lo, hi=hi, zlo=_log_box(lo), zhi=_log_box(hi), k_N_limit=kN_lim,
+                       scenarios=scen, bounds=lb_all[:len(scen)], val_scenarios=val_scen,
+                       val_bounds=lb_all[len(scen):], starts=starts[:max(1, n_starts)],
+                       paper_gains=_paper_gains(d, notes), notes=notes, n_random=scenarios, seed=seed)

@@ -31,7 +31,7 @@ simulations, not two).  The smoothing ``eps`` of the friction surrogate is
 driven down by continuation, ``1e-2 -> 1e-3 -> 1e-4``, each stage
 warm-started (point and multipliers) from the last; a stage that ends worse
 than it started (the model has kinks at small ``eps``) keeps its start.
-Several starts -- the paper's gains (:data:`safegrasp.physics.controllers.PAPER_GAINS`,
+Several starts -- the paper's gains (:data:`safegrasp.physics.controllers.PAPERGAINS`,
 clipped to the ranges), a settled-force heuristic and a fast-closing point
 -- are solved on the smoothest model; the best feasible one is continued.
 No gradient-free search is used.  The model's slip and rotation tolerances
@@ -47,37 +47,50 @@ tightened (slip, rotation by 0.7; the stick margin doubled), the (up to 4)
 worst violating random scenarios are added to the tuning set, and the last
 stage is solved again from the last solution -- at most ``max_rounds``
 times; every round is recorded (``rounds``: why, what was added, the new
-tolerances, the new validation).  The status says whether the final gains
-pass (``"solved"``, ``"solved_after_tightening"``) or not
-(``"validation_failed"``, ``"infeasible"``).
+tolerances, the new validation).  The rounds are the project's one
+solve-verify-tighten loop, :func:`safegrasp.util.refine.solve_verify_tighten`.
+A returned result passes (status ``"solved"`` or
+``"solved_after_tightening"``); otherwise :func:`tune` raises
+:class:`~safegrasp.errors.SolverError` with status ``"validation_failed"``
+(the tuned gains still break a constraint after ``max_rounds``) or
+``"infeasible"`` (the model finds the tuned gains infeasible) and the
+:class:`TuningResult` in ``.result``.
+
+Phases
+------
+:func:`tune` runs, in order: :func:`safegrasp.tuning.scenarios.prepare`
+(the design with the controller kind and rate, gain ranges, scenario sets,
+lower bounds, the stability limit on ``k_N``, the starts); :meth:`_Tuner.multistart`;
+:meth:`_Tuner.continuation` of the best start; the validation of the
+paper's gains; the rounds (:meth:`_Tuner.solve`, :meth:`_Tuner.verify`,
+:meth:`_Tuner.tighten` driven by ``solve_verify_tighten``); and
+:func:`_assemble` of the :class:`TuningResult`.
 """
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
 
-from ..linear.force_loop import max_k_N, rate_stability
-from ..util.io import finite_or_none
+from .. import status as st
+from ..linear.force_loop import rate_stability
+from ..util.refine import Refinement, solve_verify_tighten
 from .smooth_model import ClosedLoopModel
-from ..physics.controllers import PAPER_GAINS
-from ..physics.closed_form import settled_force
-from ..physics.contact import n_min
 from ..design.design import Design
-from ..errors import DesignError, SolverError
+from ..errors import SolverError
 from ..util.progress import Progress
-from .scenarios import lower_bounds, scenario_set, validation_scenarios as draw_validation_scenarios
+from .scenarios import GAINS, TuningSetup, lower_bounds, prepare
 from . import validation
-from .validation import Validation, merge
+from .validation import TuningResult, Validation, merge
 
 __all__ = ["tune", "TuningResult", "EPS_SCHEDULE", "expected_steps"]
 
 #: Continuation of the friction-surrogate smoothing.
 EPS_SCHEDULE = (1e-2, 1e-3, 1e-4)
-_GAINS = ("k_N", "k_mu", "v")
 _HOLD_MARGIN = 0.005     # the model must end with N >= (1 + margin)*N_req
 _MODEL_MARGIN = 0.02     # the model's slip/rotation tolerances start 2 % inside the design's
 _FEAS_TOL = 1e-4         # largest relative constraint violation counted as feasible
@@ -142,10 +155,10 @@ class _Problem:
             solver = self.warm
             args.update(lam_x0=lam[0], lam_g0=lam[1])
         r = solver(**args)
-        st = solver.stats()
+        stats = solver.stats()
         zs = np.clip(np.asarray(r["x"]).ravel()[:3], zlo, zhi)
         lam = (np.asarray(r["lam_x"]).ravel(), np.asarray(r["lam_g"]).ravel())
-        return zs, st.get("return_status", "unknown"), int(st.get("iter_count", 0)), lam
+        return zs, stats.get("return_status", "unknown"), int(stats.get("iter_count", 0)), lam
 
 
 def _violation(out, bounds, slip_tol, rot_tol, hold_ub):
@@ -154,104 +167,244 @@ def _violation(out, bounds, slip_tol, rot_tol, hold_ub):
     return float(max(0.0, max(float(np.max(a)) for a in v)))
 
 
-@dataclass
-class TuningResult:
-    """Tuned gains and how they were found and validated.
-
-    Attributes
-    ----------
-    gains : dict
-        ``{"k_N", "k_mu", "v"}`` (m/(N s), -, m/s).
-    design : Design
-        The input design with the tuned ``[controller]`` (and the tuning's
-        controller kind and rate).
-    objective_ratio : float
-        The objective at the tuned gains in the exact simulator: mean over
-        the tuning scenarios of ``mean N / LB``.
-    model_objective_ratio : float
-        The same from the smooth model at the last ``eps``.
-    validation, paper_validation : Validation
-        Exact validation of the tuned and the paper's gains (tuning
-        scenarios + random scenarios).
-    status : str
-        ``"solved"``, ``"solved_after_tightening"``, ``"validation_failed"``
-        (the tuned gains still break a constraint in the exact simulator
-        after ``max_rounds``) or ``"infeasible"`` (no start reached a point
-        the model finds feasible).
-    """
-    gains: dict
-    design: Design
-    controller: str
-    rate: float
-    objective_ratio: float
-    model_objective_ratio: float
-    validation: Validation
-    paper_validation: Validation
-    validation_tuning: Validation
-    validation_random: Validation
-    paper_gains: dict
-    n_tuning_scenarios: int
-    n_random: int
-    seed: int
-    starts: list
-    rounds: list
-    stability: dict
-    k_N_limit: float
-    solve_time: float
-    status: str
-    grid: dict
-    notes: list = field(default_factory=list)
-
-    def summary(self) -> dict:
-        return {
-            "gains": dict(self.gains), "controller": self.controller, "rate": float(self.rate),
-            "objective_ratio": float(self.objective_ratio),
-            "model_objective_ratio": float(self.model_objective_ratio),
-            "validation": self.validation.summary(), "paper_validation": self.paper_validation.summary(),
-            "validation_detail": {"tuning_scenarios": self.validation_tuning.summary(),
-                                  "random_scenarios": self.validation_random.summary()},
-            "paper_gains": dict(self.paper_gains),
-            "scenarios": {"tuning": int(self.n_tuning_scenarios), "random_tuning": int(self.n_random),
-                          "added_in_rounds": int(sum(len(r["added_scenarios"]) for r in self.rounds)),
-                          "validation": int(self.validation.scenarios), "seed": int(self.seed)},
-            "objective": "mean over scenarios of (time-mean normal force per jaw) / (trajectory lower bound: "
-                         "no-slip, nominal object of the scenario, impulses excluded)",
-            "constraints": {"slip_tol": float(self.validation.slip_tol), "rot_tol": float(self.validation.rot_tol),
-                            "stability_margin": float(self.design.tuning.stability_margin),
-                            "k_N_max_for_margin": finite_or_none(self.k_N_limit)},
-            "stability": self.stability, "starts": self.starts, "rounds": self.rounds,
-            "solve_time": float(self.solve_time), "status": self.status, "grid": self.grid, "notes": self.notes,
-        }
+def _key(objective, violation):
+    """Ranking of a solution: feasible first, then the lower objective (feasible) or violation (infeasible)."""
+    return violation > _FEAS_TOL, objective if violation <= _FEAS_TOL else violation
 
 
-def _heuristic_starts(design: Design, scen: list[dict], lo, hi):
-    """Starts besides the paper's: the settled-force heuristic and a fast-closing point."""
-    b, g = design.contact.width, design.sim.gravity
-    nom = design.scalar_nominal
-    kind = design.controller.kind
-    worst = 0.0
-    need = []
-    for sc in scen:
-        v = dict(nom)
-        v.update(sc)
-        m, c, mu = v["object.mass"], v["object.com_offset"], v["contact.friction"]
-        Nm = n_min(0.0, c, m, mu, b, g)
-        dem = settled_force(kind, 1.0, lo[1], 0.0, m, mu, b, c, 0.0, g)   # k_mu*demand with v = 0
-        need.append(1.05 * Nm - dem)
-        worst = max(worst, Nm)
-    gap = max(max(need), 0.01 * worst)       # v/k_N that holds every scenario with 5 % to spare
-    v1 = math.sqrt(lo[2] * hi[2]) if hi[2] > lo[2] else lo[2]
-    v2 = 0.8 * hi[2] + 0.2 * lo[2]
-    out = []
-    for v_, kmu in ((v1, lo[1]), (v2, min(hi[1], lo[1] + 0.05 * (hi[1] - lo[1]) + 0.02))):
-        kN = min(max(v_ / gap, lo[0]), hi[0])
-        out.append({"k_N": kN, "k_mu": kmu, "v": v_})
-    return out
+def _better(a, b):
+    """Whether the ``(objective, violation)`` pair ``a`` ranks before ``b``."""
+    return _key(*a) < _key(*b)
+
+
+def _rank(rec):
+    """The ranking of a start or round record."""
+    return _key(rec["objective"], rec["violation"])
 
 
 def expected_steps(n_starts: int, eps_schedule=EPS_SCHEDULE) -> int:
     """Progress units of :func:`tune` without tightening rounds (each round adds one)."""
     return n_starts + len(eps_schedule) - 1 + 2
+
+
+# --------------------------------------------------------------------------
+# phases 2-5: multi-start, continuation, validation, tightening rounds
+# --------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class _ModelSettings:
+    """The model's constraints of one solve: what a tightening round changes."""
+    slip_tol: float              # the model's slip and rotation tolerances (m, rad)
+    rot_tol: float
+    hold_margin: float           # the model must end with N >= (1 + hold_margin)*N_req
+    scenarios: list              # the tuning set (rounds add violating random scenarios) and its lower bounds
+    bounds: np.ndarray
+    round: int = 0               # 0: the multi-start and continuation; k: tightening round k
+
+    @property
+    def hold_ub(self) -> float:
+        return 1.0 / (1.0 + self.hold_margin)
+
+
+@dataclass(eq=False)
+class _Candidate:
+    """A model solution: the point, IPOPT's multipliers and the record of the solve that produced it."""
+    z: np.ndarray
+    lam: tuple | None
+    record: dict                 # "stages", "status", "objective", "violation", "gains" (and start details)
+    round: int = 0
+
+    @property
+    def feasible(self) -> bool:
+        return self.record["violation"] <= _FEAS_TOL
+
+    @property
+    def gains(self) -> dict:
+        return _to_gains(self.z)
+
+
+class _Check(NamedTuple):
+    """The exact validation of a candidate (the verdict of :meth:`_Tuner.verify`)."""
+    tuning: Validation           # on the original tuning scenarios
+    random: Validation           # on the random validation scenarios
+    merged: Validation           # both
+    candidate: _Candidate
+
+
+class _Tuner:
+    """The NLP of the current scenario set and the solves, validations and tightenings on it."""
+
+    def __init__(self, setup: TuningSetup, model: ClosedLoopModel, settings: _ModelSettings, eps_schedule: tuple,
+                 max_iter: int, refine_iter: int, threads: int, progress: Progress):
+        self.setup, self.model, self.settings, self.eps = setup, model, settings, eps_schedule
+        self.max_iter, self.refine_iter, self.threads = max_iter, refine_iter, threads
+        self.prog = progress
+        self.prob = self._problem(settings)
+        self.last: _Candidate | None = None      # the latest solution
+
+    def _problem(self, settings: _ModelSettings) -> _Problem:
+        return _Problem(self.model, settings.scenarios, settings.bounds, self.max_iter, self.refine_iter,
+                        self.threads)
+
+    def score(self, z, eps):
+        """``(objective, violation)`` of the model at ``z`` under the current settings."""
+        s, b = self.settings, self.prob.bounds
+        out = self.prob.evaluate(z, eps, s.slip_tol, s.rot_tol)
+        return float(np.mean(out[0] / b)), _violation(out, b, s.slip_tol, s.rot_tol, s.hold_ub)
+
+    def stage(self, z, eps, lam, tag: str, rec: dict):
+        """One IPOPT solve at ``eps`` from ``(z, lam)``, recorded in ``rec``: the new ``(z, lam)``.
+
+        A refinement (``rec`` has stages already) that ends worse than its
+        start (kinks at small eps) is not taken: its start is kept.
+        """
+        s = self.settings
+        before = self.score(z, eps) if rec["stages"] else None
+        zn, status, it, lamn = self.prob.solve(z, eps, self.setup.zlo, self.setup.zhi, s.slip_tol, s.rot_tol,
+                                               s.hold_ub, lam)
+        after = self.score(zn, eps)
+        kept = before is not None and not _better(after, before)
+        if kept:
+            after, lamn = before, lam
+        else:
+            z = zn
+        J, viol = after
+        rec["stages"].append({"eps": eps, "status": status, "iterations": it, "objective": J, "violation": viol,
+                              "gains": _to_gains(z), "kept_previous": kept})
+        rec.update(status=status, objective=J, violation=viol, gains=_to_gains(z))
+        self.prog.update(1, note=f"{tag} eps={eps:.0e} J={J:.4f} violation={viol:.2g}")
+        return z, lamn
+
+    def multistart(self) -> list[_Candidate]:
+        """Phase 2: every start solved on the smoothest model (the first eps)."""
+        lo, hi, n = self.setup.lo, self.setup.hi, len(self.setup.starts)
+        out = []
+        for i, g0 in enumerate(self.setup.starts):
+            g0 = {k: float(np.clip(g0[k], lo[j], hi[j])) for j, k in enumerate(GAINS)}
+            rec = {"start": i + 1, "initial": g0, "stages": []}
+            z, lam = self.stage(_to_z(g0), self.eps[0], None, f"start {i + 1}/{n}", rec)
+            out.append(_Candidate(z, lam, rec))
+        return out
+
+    def continuation(self, starts: list[_Candidate]) -> _Candidate:
+        """Phase 3: the best start continued down the eps schedule, each stage warm-started."""
+        ib = min(range(len(starts)), key=lambda i: _rank(starts[i].record))
+        best = starts[ib]
+        z, lam = best.z, best.lam
+        for eps in self.eps[1:]:
+            z, lam = self.stage(z, eps, lam, f"start {ib + 1} (best)", best.record)
+        for i, c in enumerate(starts):
+            c.record["chosen"] = i == ib
+            if i != ib:
+                c.record["note"] = f"stopped after eps = {self.eps[0]:g}: start {ib + 1} was better there"
+        self.last = _Candidate(z, lam, best.record)
+        return self.last
+
+    def validate_all(self, gains: dict):
+        """Exact validation: ``(tuning scenarios, random scenarios, merged)``.
+
+        Always the original tuning scenarios and the random set, so that every
+        round and the paper's gains are scored on the same scenarios
+        (scenarios moved into the model stay in the random set).
+        """
+        s = self.setup
+        tn = s.design.tuning
+        a = validation.validate(s.design, gains, s.scenarios, s.bounds, tn.slip_tol, tn.rot_tol)
+        b = validation.validate(s.design, gains, s.val_scenarios, s.val_bounds, tn.slip_tol, tn.rot_tol)
+        return a, b, merge(a, b)
+
+    # the three steps of solve_verify_tighten
+
+    def solve(self, settings: _ModelSettings) -> _Candidate:
+        """Round 0: the continuation's solution; round k: the last eps solved again under ``settings``."""
+        if settings.round == 0:
+            return self.last
+        lam = self.last.lam
+        if len(settings.scenarios) != self.prob.S:       # scenarios were added: a new NLP, solved cold
+            self.prob, lam = self._problem(settings), None
+        self.settings = settings
+        self.prog.total = (self.prog.total or 0) + 1
+        rec = {"start": f"round {settings.round}", "stages": []}
+        z, lam = self.stage(self.last.z, self.eps[-1], lam, f"round {settings.round}", rec)
+        self.last = _Candidate(z, lam, rec, settings.round)
+        return self.last
+
+    def verify(self, cand: _Candidate):
+        """Phase 4: the candidate's gains in the exact simulator: ``(ok, _Check)``."""
+        va, vb, vall = self.validate_all(cand.gains)
+        what = f"{vall.violations} of {vall.scenarios} break a constraint"
+        self.prog.update(1, note=f"round {cand.round}: {what}" if cand.round else f"validated: {what}")
+        return vall.ok, _Check(va, vb, vall, cand)
+
+    def tighten(self, settings: _ModelSettings, cand: _Candidate, check: _Check):
+        """Phase 5: tighten the model where the exact simulator broke a constraint, add the worst scenarios.
+
+        Slip and rotation tolerances of a broken constraint by 0.7, the stick
+        margin doubled; the (up to 4) worst violating random scenarios join
+        the tuning set.  ``None`` (stop) when the model finds its own
+        solution infeasible.
+        """
+        if not cand.feasible:
+            return None
+        tn, va, vb, vall = self.setup.design.tuning, check.tuning, check.random, check.merged
+        bad_s = np.abs(np.concatenate([va.slip, vb.slip])) > tn.slip_tol
+        bad_r = np.abs(np.concatenate([va.rotation, vb.rotation])) > tn.rot_tol
+        bad_h = ~np.concatenate([va.held, vb.held])
+        trigger = {"violations": int(vall.violations), "held_fraction": float(vall.held_fraction),
+                   "worst_slip": float(vall.worst_slip), "worst_rotation": float(vall.worst_rotation),
+                   "broken": [n for n, b in (("slip", bad_s), ("rotation", bad_r), ("stick", bad_h)) if b.any()]}
+        viol_b = vb.violation()
+        add = [self.setup.val_scenarios[j] for j in np.argsort(-viol_b)[:4] if viol_b[j] > 0]
+        scen, lb = settings.scenarios, settings.bounds
+        if add:
+            scen, lb = scen + add, np.concatenate([lb, lower_bounds(self.setup.design, add)[0]])
+        new = _ModelSettings(slip_tol=settings.slip_tol * 0.7 if bad_s.any() else settings.slip_tol,
+                             rot_tol=settings.rot_tol * 0.7 if bad_r.any() else settings.rot_tol,
+                             hold_margin=settings.hold_margin * 2.0 if bad_h.any() else settings.hold_margin,
+                             scenarios=scen, bounds=lb, round=settings.round + 1)
+        return new, {"because": trigger, "added_scenarios": add}
+
+
+def _round_records(refinement: Refinement) -> list[dict]:
+    """The ``rounds`` of the result: why, what was added, the new tolerances, the solve, the new validation."""
+    return [{"round": r["round"], "because": r["note"]["because"], "added_scenarios": r["note"]["added_scenarios"],
+             "model_slip_tol": r["settings"].slip_tol, "model_rot_tol": r["settings"].rot_tol,
+             "hold_margin": r["settings"].hold_margin, "solve": r["verdict"].candidate.record,
+             "validation": r["verdict"].merged.summary()} for r in refinement.rounds]
+
+
+# --------------------------------------------------------------------------
+# phase 6: the result
+# --------------------------------------------------------------------------
+
+def _assemble(tuner: _Tuner, starts: list[_Candidate], best: _Candidate, refinement: Refinement,
+              paper_val: Validation, t0: float) -> TuningResult:
+    """The :class:`TuningResult`: status from the exact validation, model objective, stability."""
+    s, cand, check, settings = tuner.setup, refinement.candidate, refinement.verdict, refinement.settings
+    d, rounds, gains = s.design, _round_records(refinement), cand.gains
+    if check.merged.ok:     # the exact simulator's verdict is what counts
+        status = st.SOLVED_AFTER_TIGHTENING if rounds else st.SOLVED
+        if not cand.feasible:
+            s.notes.append(f"the model's constraints are violated by {best.record['violation']:.2g} (relative) at "
+                           "the tuned gains, but every exact validation scenario meets them")
+    else:
+        status = st.INFEASIBLE if not cand.feasible else st.VALIDATION_FAILED
+    out = tuner.prob.evaluate(cand.z, tuner.eps[-1], settings.slip_tol, settings.rot_tol)
+    tuned = d.replace({f"controller.{k}": gains[k] for k in GAINS})
+    margin = d.tuning.stability_margin
+    stab = {"paper": rate_stability(d.replace({f"controller.{k}": s.paper_gains[k] for k in GAINS}), margin=margin),
+            "tuned": rate_stability(tuned, margin=margin)}
+    g = tuner.model.grid
+    return TuningResult(
+        gains=gains, design=tuned, controller=d.controller.kind, rate=float(d.controller.rate),
+        objective_ratio=float(check.tuning.mean_ratio),
+        model_objective_ratio=float(np.mean(out[0] / tuner.prob.bounds)),
+        validation=check.merged, paper_validation=paper_val, validation_tuning=check.tuning,
+        validation_random=check.random, paper_gains=s.paper_gains, n_tuning_scenarios=len(settings.scenarios),
+        n_random=s.n_random, seed=s.seed, starts=[c.record for c in starts], rounds=rounds, stability=stab,
+        k_N_limit=s.k_N_limit, solve_time=time.perf_counter() - t0, status=status, notes=s.notes,
+        grid={"friction_step": g.h, "substeps": g.r, "friction_steps": g.n, "eps": list(tuner.eps),
+              "jit": tuner.model.jit})
 
 
 def tune(design: Design, controller: str | None = None, scenarios: int = 0, seed: int = 0,
@@ -288,175 +441,42 @@ def tune(design: Design, controller: str | None = None, scenarios: int = 0, seed
         on a busy 2-core machine threads were slower).
     progress : Progress, optional
 
+    Returns
+    -------
+    TuningResult
+        With a success status (``"solved"`` or ``"solved_after_tightening"``).
+
     Raises
     ------
     DesignError
         A controller that cannot be tuned, a rate the grid does not allow,
         empty or inverted ranges.
+    SolverError
+        ``status="infeasible"``: the stability margin leaves no ``k_N`` in
+        range, or the model finds the tuned gains infeasible and the exact
+        validation fails; ``status="validation_failed"``: the tuned gains
+        still break a constraint in the exact simulator after ``max_rounds``.
+        The :class:`TuningResult` is in ``.result`` (but for the first case).
     """
     t0 = time.perf_counter()
-    kind = controller or design.controller.kind
-    if kind not in ("force", "limit_surface"):
-        raise DesignError(f'controller = "{kind}": tuning needs a feedback law, "force" or "limit_surface"')
-    over = {"controller.kind": kind}
-    if rate is not None:
-        over["controller.rate"] = float(rate)
-    for k in _GAINS:   # a "constant" design has no gains yet: start from the paper's
-        if design.get(f"controller.{k}") is None:
-            over[f"controller.{k}"] = PAPER_GAINS[k]
-    d = design.replace(over)
-    tn = d.tuning
-    lo = np.array([tn.k_N[0], tn.k_mu[0], tn.v[0]])
-    hi = np.array([tn.k_N[1], tn.k_mu[1], tn.v[1]])
-    vmax = d.actuator.max_speed
-    if vmax is not None:
-        hi[2] = min(hi[2], vmax)
-        if hi[2] < lo[2]:
-            raise DesignError(f"tuning.v = {list(tn.v)}: the range lies above actuator.max_speed = {vmax:g} m/s")
-    n_val = max(int(validation_scenarios), 200)
-    scen = scenario_set(d, scenarios, seed)
-    val_scen = draw_validation_scenarios(d, n_val, seed)
-    if not d.uncertainty.ranges():
-        val_scen = val_scen[:1]
-    # stability: k_N <= K/k for every stiffness of the set
-    k_max = max([sc.get("contact.stiffness", d.contact.stiffness) for sc in scen + val_scen])
-    kN_lim = max_k_N(d, tn.stability_margin, stiffness=k_max)
-    hi[0] = min(hi[0], kN_lim)
-    if hi[0] < lo[0]:
-        raise SolverError(f"infeasible: the stability margin {tn.stability_margin:g} at controller.rate = "
-                          f"{d.controller.rate:g} Hz needs k_N <= {kN_lim:.4g} m/(N s), below tuning.k_N = "
-                          f"{list(tn.k_N)}", status="infeasible")
-    zlo, zhi = np.array([math.log(lo[0]), lo[1], math.log(lo[2])]), np.array([math.log(hi[0]), hi[1],
-                                                                             math.log(hi[2])])
-    model = ClosedLoopModel(d, step=step)
-    lb_all, notes = lower_bounds(d, scen + val_scen)
-    lb_t, lb_v = lb_all[:len(scen)], lb_all[len(scen):]
-    starts = [dict(PAPER_GAINS)] + _heuristic_starts(d, scen, lo, hi)
-    starts = starts[:max(1, n_starts)]
-    # the model's tolerances start a little inside the design's: the model's slip and rotation differ
-    # from the exact simulator's by O(h) (a few tenths of a per cent on the paper's case)
-    slip_tol, rot_tol, hold_m = (1.0 - _MODEL_MARGIN) * tn.slip_tol, (1.0 - _MODEL_MARGIN) * tn.rot_tol, _HOLD_MARGIN
+    setup = prepare(design, controller, rate, scenarios, seed, validation_scenarios, n_starts)
+    model = ClosedLoopModel(setup.design, step=step)
     eps_schedule = tuple(eps_schedule)
     prog = progress or Progress(None, "tune", enabled=False)
     if prog.total is None:
-        prog.total = expected_steps(len(starts), eps_schedule)
-    prob = _Problem(model, scen, lb_t, max_iter, refine_iter, threads)
-    scen0, lb_t0 = list(scen), lb_t.copy()
-
-    def score(z, eps):
-        out = prob.evaluate(z, eps, slip_tol, rot_tol)
-        return float(np.mean(out[0] / prob.bounds)), _violation(out, prob.bounds, slip_tol, rot_tol,
-                                                                1.0 / (1.0 + hold_m))
-
-    def better(a, b):   # (objective, violation) pairs: feasible first, then the lower objective/violation
-        return (a[1] > _FEAS_TOL, a[0] if a[1] <= _FEAS_TOL else a[1]) < \
-            (b[1] > _FEAS_TOL, b[0] if b[1] <= _FEAS_TOL else b[1])
-
-    def stage(z, eps, lam, tag, rec):
-        before = score(z, eps) if rec["stages"] else None
-        zn, status, it, lamn = prob.solve(z, eps, zlo, zhi, slip_tol, rot_tol, 1.0 / (1.0 + hold_m), lam)
-        after = score(zn, eps)
-        kept = before is not None and not better(after, before)
-        if kept:    # a refinement that ends worse than its start (kinks at small eps) is not taken
-            after, lamn = before, lam
-        else:
-            z = zn
-        J, viol = after
-        rec["stages"].append({"eps": eps, "status": status, "iterations": it, "objective": J, "violation": viol,
-                              "gains": _to_gains(z), "kept_previous": kept})
-        rec.update(status=status, objective=J, violation=viol, gains=_to_gains(z))
-        prog.update(1, note=f"{tag} eps={eps:.0e} J={J:.4f} violation={viol:.2g}")
-        return z, lamn
-
-    def rank(rec):
-        return (rec["violation"] > _FEAS_TOL, rec["objective"] if rec["violation"] <= _FEAS_TOL else rec["violation"])
-
-    # multi-start on the smoothest model, then continuation of the best start down to the last eps
-    records, states = [], []
-    for i, g0 in enumerate(starts):
-        g0 = {k: float(np.clip(g0[k], lo[j], hi[j])) for j, k in enumerate(_GAINS)}
-        rec = {"start": i + 1, "initial": g0, "stages": []}
-        z, lam = stage(_to_z(g0), eps_schedule[0], None, f"start {i + 1}/{len(starts)}", rec)
-        records.append(rec)
-        states.append((z, lam))
-    ib = min(range(len(records)), key=lambda i: rank(records[i]))
-    z, lam = states[ib]
-    for eps in eps_schedule[1:]:
-        z, lam = stage(z, eps, lam, f"start {ib + 1} (best)", records[ib])
-    for i, rec in enumerate(records):
-        rec["chosen"] = i == ib
-        if i != ib:
-            rec["note"] = f"stopped after eps = {eps_schedule[0]:g}: start {ib + 1} was better there"
-    feasible = records[ib]["violation"] <= _FEAS_TOL
-
-    def validate_all(gains):
-        # always the original tuning scenarios and the random set, so that every round and the paper's
-        # gains are scored on the same scenarios (scenarios moved into the model stay in the random set)
-        a = validation.validate(d, gains, scen0, lb_t0, tn.slip_tol, tn.rot_tol)
-        b = validation.validate(d, gains, val_scen, lb_v, tn.slip_tol, tn.rot_tol)
-        return a, b, merge(a, b)
-
-    paper_g = dict(PAPER_GAINS)
-    if vmax is not None and paper_g["v"] > vmax:
-        paper_g["v"] = float(vmax)
-        notes.append(f"the paper's v = {PAPER_GAINS['v']:g} m/s exceeds actuator.max_speed = {vmax:g} m/s: "
-                     "the paper's gains are validated with v = actuator.max_speed")
-    paper_val = validate_all(paper_g)[2]
+        prog.total = expected_steps(len(setup.starts), eps_schedule)
+    # the model's tolerances start a little inside the design's: the model's slip and rotation differ
+    # from the exact simulator's by O(h) (a few tenths of a per cent on the paper's case)
+    tn = setup.design.tuning
+    settings = _ModelSettings(slip_tol=(1.0 - _MODEL_MARGIN) * tn.slip_tol, rot_tol=(1.0 - _MODEL_MARGIN) * tn.rot_tol,
+                              hold_margin=_HOLD_MARGIN, scenarios=setup.scenarios, bounds=setup.bounds)
+    tuner = _Tuner(setup, model, settings, eps_schedule, max_iter, refine_iter, threads, prog)
+    starts = tuner.multistart()
+    best = tuner.continuation(starts)
+    paper_val = tuner.validate_all(setup.paper_gains)[2]
     prog.update(1, note="validated the paper's gains")
-    va, vb, vall = validate_all(_to_gains(z))
-    prog.update(1, note=f"validated: {vall.violations} of {vall.scenarios} break a constraint")
-    rounds = []
-    while not vall.ok and feasible and len(rounds) < max_rounds:
-        # tighten the model's constraints where the exact simulator broke them, add the worst scenarios
-        bad_s = np.abs(np.concatenate([va.slip, vb.slip])) > tn.slip_tol
-        bad_r = np.abs(np.concatenate([va.rotation, vb.rotation])) > tn.rot_tol
-        bad_h = ~np.concatenate([va.held, vb.held])
-        if bad_s.any():
-            slip_tol *= 0.7
-        if bad_r.any():
-            rot_tol *= 0.7
-        if bad_h.any():
-            hold_m *= 2.0
-        trigger = {"violations": int(vall.violations), "held_fraction": float(vall.held_fraction),
-                   "worst_slip": float(vall.worst_slip), "worst_rotation": float(vall.worst_rotation),
-                   "broken": [n for n, b in (("slip", bad_s), ("rotation", bad_r), ("stick", bad_h)) if b.any()]}
-        viol_b = vb.violation()
-        add = [val_scen[j] for j in np.argsort(-viol_b)[:4] if viol_b[j] > 0]
-        if add:
-            scen = scen + add
-            lb_t = np.concatenate([lb_t, lower_bounds(d, add)[0]])
-            prob = _Problem(model, scen, lb_t, max_iter, refine_iter, threads)
-            lam = None
-        prog.total = (prog.total or 0) + 1
-        rec = {"start": f"round {len(rounds) + 1}", "stages": []}
-        z, lam = stage(z, eps_schedule[-1], lam, f"round {len(rounds) + 1}", rec)
-        feasible = rec["violation"] <= _FEAS_TOL
-        va, vb, vall = validate_all(_to_gains(z))
-        prog.update(1, note=f"round {len(rounds) + 1}: {vall.violations} of {vall.scenarios} break a constraint")
-        rounds.append({"round": len(rounds) + 1, "because": trigger, "added_scenarios": add,
-                       "model_slip_tol": slip_tol,
-                       "model_rot_tol": rot_tol, "hold_margin": hold_m, "solve": rec,
-                       "validation": vall.summary()})
-    gains = _to_gains(z)
-    if vall.ok:     # the exact simulator's verdict is what counts
-        status = "solved_after_tightening" if rounds else "solved"
-        if not feasible:
-            notes.append(f"the model's constraints are violated by {records[ib]['violation']:.2g} (relative) at "
-                         "the tuned gains, but every exact validation scenario meets them")
-    else:
-        status = "infeasible" if not feasible else "validation_failed"
-    out = prob.evaluate(z, eps_schedule[-1], slip_tol, rot_tol)
-    tuned = d.replace({f"controller.{k}": gains[k] for k in _GAINS})
-    margin = tn.stability_margin
-    stab = {"paper": rate_stability(d.replace({f"controller.{k}": paper_g[k] for k in _GAINS}), margin=margin),
-            "tuned": rate_stability(tuned, margin=margin)}
-    g = model.grid
-    return TuningResult(
-        gains=gains, design=tuned, controller=kind, rate=float(d.controller.rate),
-        objective_ratio=float(va.mean_ratio), model_objective_ratio=float(np.mean(out[0] / prob.bounds)),
-        validation=vall, paper_validation=paper_val, validation_tuning=va, validation_random=vb,
-        paper_gains=paper_g, n_tuning_scenarios=len(scen), n_random=scenarios, seed=seed,
-        starts=records, rounds=rounds, stability=stab, k_N_limit=kN_lim, solve_time=time.perf_counter() - t0,
-        status=status, notes=notes,
-        grid={"friction_step": g.h, "substeps": g.r, "friction_steps": g.n, "eps": list(eps_schedule),
-              "jit": model.jit})
+    refinement = solve_verify_tighten(tuner.solve, tuner.verify, tuner.tighten, settings, max_rounds)
+    result = _assemble(tuner, starts, best, refinement, paper_val, t0)
+    if not result.success:
+        raise SolverError(result.message, status=result.status, iterations=result.iterations, result=result)
+    return result

@@ -95,7 +95,8 @@ def test_arrays_are_the_summary_fields():
         # every scalar summary field has its array (a new field without one fails here)
         special = {"held", "final_mode", "settle_time", "mode_time", "stopped", "open_loop"}
         for k in set(s) - special:
-            assert getattr(r, k)[i] == s[k], k
+            # None in a summary is nan in the arrays (documented in BatchResult)
+            assert (np.isnan(getattr(r, k)[i]) if s[k] is None else getattr(r, k)[i] == s[k]), k
         assert (s["settle_time"] is None) == bool(np.isnan(r.settle_time[i]))
         if s["settle_time"] is not None:
             assert r.settle_time[i] == s["settle_time"]

@@ -1,0 +1,79 @@
+"""The jaw drive: speed command, first-order lag, acceleration limit, force stall (docs/physics.md section 7).
+
+The controller commands a closing speed ``u`` (m/s, closing +), held over a
+simulator step of length ``h``.  The jaw's closing speed ``xd`` follows it
+through a first-order lag of time constant ``tau`` (``tau*xd' = u - xd``;
+``tau = 0``: at once) whose acceleration is limited to ``|xd'| <= a_max``;
+the closing displacement is ``x' = xd``.  :func:`jaw_step` integrates this
+exactly over one step for a constant ``u``: where the lag would ask for more
+than ``a_max`` the speed ramps at ``a_max`` until the lag's own acceleration
+falls below it, then follows the exponential.  The drive exerts at most
+``max_force`` per jaw: once ``k*x`` would exceed it the jaws stall
+(:func:`stall`), closing no further while the force stays there.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from ..util import jitcache
+
+__all__ = ["jaw_step", "stall"]
+
+
+@njit(cache=True, nogil=True)
+def _ramp(x, xd, s, a, t):
+    """Constant acceleration ``s*a`` for a time ``t`` from ``(x, xd)``."""
+    return x + xd * t + 0.5 * s * a * t * t, xd + s * a * t
+
+
+@njit(cache=True, nogil=True)
+def _lag(x, xd, u, tau, t, e):
+    """The first-order lag toward ``u`` for a time ``t`` (``e = exp(-t/tau)``)."""
+    # x + (...) as one increment: the same rounding as the simulator has always had
+    return x + (u * t + (xd - u) * tau * (1.0 - e)), u + (xd - u) * e
+
+
+@njit(cache=True, nogil=True)
+def jaw_step(x, xd, u, h, tau, lag, a_max):
+    """Jaw displacement and closing speed ``(x, xd)`` after one step ``h`` under the held command ``u``.
+
+    ``lag = exp(-h/tau)`` (0 for ``tau = 0``); ``a_max = inf``: no
+    acceleration limit.  Exact for a constant ``u`` over the step.
+    """
+    d = u - xd
+    if not (abs(d) > 0.0 and math.isfinite(a_max)):
+        if tau > 0.0:
+            return _lag(x, xd, u, tau, h, lag)
+        return x + u * h, u
+    s = 1.0 if d > 0.0 else -1.0
+    if tau > 0.0:
+        if abs(d) <= a_max * tau:          # the lag never asks for more than a_max
+            return _lag(x, xd, u, tau, h, lag)
+        t1 = (abs(d) - a_max * tau) / a_max   # saturated until |u - xd| = a_max*tau
+        if t1 >= h:
+            return _ramp(x, xd, s, a_max, h)
+        x1, xd1 = _ramp(x, xd, s, a_max, t1)
+        return _lag(x1, xd1, u, tau, h - t1, math.exp(-(h - t1) / tau))
+    t1 = abs(d) / a_max
+    if t1 >= h:
+        return _ramp(x, xd, s, a_max, h)
+    x1, _ = _ramp(x, xd, s, a_max, t1)
+    return x1 + u * (h - t1), u
+
+
+@njit(cache=True, nogil=True)
+def stall(x, xd, k, max_force):
+    """Apply the drive's force limit: ``(x, xd, N)`` with ``N = min(k*max(x, 0), max_force)``.
+
+    At the limit the jaws stall: ``x = max_force/k`` and the closing speed is
+    at most 0 (they may still open).
+    """
+    if k * x > max_force:
+        return max_force / k, (xd if xd < 0.0 else 0.0), max_force
+    return x, xd, (k * x if x > 0.0 else 0.0)
+
+
+# numba caches per file; compiled callers embed code from other modules
+jitcache.refresh(__name__)
