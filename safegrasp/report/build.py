@@ -11,11 +11,17 @@ writes, atomically (a failed run leaves the previous report untouched)::
 Adding a section
 ----------------
 A section is a function ``build(ctx: ReportContext) -> Section``
-(:class:`safegrasp.report.blocks.Section`): it computes through the API
+(:class:`safegrasp.report.blocks.Section`), the composition of two steps:
+``compute_<name>(ctx)`` runs the API and returns plain data (a small
+dataclass holding every number the section shows, with ``to_json()`` its
+part of ``data.json``), and ``format_<name>(ctx, data)`` turns that data
+into blocks without any simulation or solver call, so that the numbers
+shown and those in ``data.json`` come from one object.  The compute step
+works through the API
 (``ctx.simulate(design)`` caches runs, ``ctx.add_run`` records a run in
-``data["runs"]``), draws figures with :mod:`safegrasp.report.figures` and registers
-them with ``ctx.figure(fig, name, caption)`` (returns the block to place),
-and returns its blocks, its part of ``data.json`` (merged recursively, so
+``data["runs"]``); the format step draws figures with :mod:`safegrasp.report.figures`
+and registers them with ``ctx.figure(fig, name, caption)`` (returns the block to place).
+The section holds its blocks, its part of ``data.json`` (merged recursively, so
 that two sections may fill different keys of one dict, e.g.
 ``critical.<kind>.analytic`` and ``critical.<kind>.simulated``; a clash of
 two leaves is an error) and its findings.  Insert it into :data:`SECTIONS`
@@ -36,6 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable
 
+from .. import status as st
 from ..version import __version__
 from ..design.design import Design, load_design
 from ..errors import DesignError
@@ -176,6 +183,13 @@ class ReportResult:
         Wall time of the whole build (s).
     section_seconds : dict
         Wall time per section key (s).
+    quick : bool
+        Whether the report was built in quick mode.
+    status : str
+        :data:`safegrasp.status.COMPLETED` for a report that was written (a build
+        that fails raises instead, and writes nothing).
+    message : str
+        One line saying what was written.
     """
     out_dir: Path
     files: list
@@ -184,12 +198,20 @@ class ReportResult:
     seconds: float
     section_seconds: dict = field(default_factory=dict)
     quick: bool = False
+    status: str = st.COMPLETED
+    message: str = ""
+
+    @property
+    def success(self) -> bool:
+        """Whether :attr:`status` is a success status (:func:`safegrasp.status.is_success`)."""
+        return st.is_success(self.status)
 
     def summary(self) -> dict:
         """JSON-serialisable summary (what ``safegrasp report --json`` prints)."""
         return {"out_dir": str(self.out_dir), "files": list(self.files), "sections": list(self.sections),
                 "findings": list(self.data.get("findings", [])), "seconds": self.seconds,
-                "section_seconds": dict(self.section_seconds), "quick": self.quick}
+                "section_seconds": dict(self.section_seconds), "quick": self.quick, "status": self.status,
+                "success": self.success, "message": self.message}
 
 
 def _load(designs: Iterable) -> list[Design]:
@@ -205,6 +227,71 @@ def _load(designs: Iterable) -> list[Design]:
         seen[d.name] = n + 1
         uniq.append(d if n == 0 else Design(values=d.values, given=d.given, source=d.source, name=f"{d.name}-{n + 1}"))
     return uniq
+
+
+def _evaluation_order(secs: list) -> tuple[list, list, list]:
+    """``(order, body, last)``: the order to evaluate the sections in, the body sections and the findings section.
+
+    Deferred sections (they wait for background jobs) run after the others and
+    the last section (findings) at the end; the report shows them in the order given.
+    """
+    last = secs[-1:] if secs and secs[-1] is section_findings else []
+    body = [b for b in secs if b not in last]
+    order = [b for b in body if not getattr(b, "deferred", False)] \
+        + [b for b in body if getattr(b, "deferred", False)] + last
+    return order, body, last
+
+
+def _run_sections(ctx: ReportContext, secs: list, p: Progress) -> tuple[list[Section], dict[str, float]]:
+    """Evaluate every section builder; returns the sections in the order given and the time of each (s)."""
+    order, body, last = _evaluation_order(secs)
+    done: dict = {}
+    timing: dict[str, float] = {}
+    for build in order:
+        ts = time.perf_counter()
+        p.update(0, note=(build.__doc__ or build.__name__).strip().splitlines()[0][:60])
+        if build in last:   # findings in the order the sections are shown
+            ctx.findings = [f for b in body for f in done[b].findings]
+        s = build(ctx)
+        merge_data(ctx.data, s.data)
+        ctx.findings += s.findings
+        done[build] = s
+        timing[s.key] = time.perf_counter() - ts
+        p.update(1, note=f"{s.title} done")
+    return [done[b] for b in secs], timing
+
+
+def _intro(designs: list[Design], quick: bool) -> list:
+    """The paragraph under the report's title: the designs, the version, the mode and the units."""
+    return [Text(f"Designs: {', '.join(f'`{d.name}`' + (f' ({d.source})' if d.source else '') for d in designs)}."
+                 f" Generated by safegrasp {__version__}"
+                 + (" in quick mode (coarser sweeps; the designs' own runs are exact)." if quick else ".")
+                 + " Units are SI unless a column says otherwise; `N` is the normal force of one jaw. Every "
+                   "number shown is in `data.json`.")]
+
+
+def _report_data(ctx: ReportContext, built: list[Section], quick: bool) -> dict:
+    """The content of ``data.json``: the version and mode, the sections' data, the runs and the findings."""
+    data = {"safegrasp_version": __version__, "quick": quick,
+            "sections": [{"key": s.key, "title": s.title} for s in built]}
+    merge_data(data, ctx.data)
+    data["runs"] = ctx.runs
+    data["findings"] = [f.sentence for f in ctx.findings]
+    return jsonable(data)
+
+
+def _write_report(out_dir, figures: dict[str, RenderedFigure], page: str, md: str, data: dict) -> list[str]:
+    """Write the report directory atomically; returns the files written, relative to ``out_dir``."""
+    files = []
+    with atomic_directory(out_dir) as tmp:
+        for f in figures.values():
+            atomic_write_bytes(tmp / "figures" / f"{f.name}.png", f.png)
+            atomic_write_text(tmp / "figures" / f"{f.name}.svg", f.svg)
+            files += [f"figures/{f.name}.png", f"figures/{f.name}.svg"]
+        atomic_write_text(tmp / "index.html", page)
+        atomic_write_text(tmp / "report.md", md)
+        atomic_write_json(tmp / "data.json", data)
+    return ["index.html", "report.md", "data.json"] + files
 
 
 def build_report(design_paths_or_designs, out_dir, quick: bool = False, progress: bool = True,
@@ -231,6 +318,7 @@ def build_report(design_paths_or_designs, out_dir, quick: bool = False, progress
     Returns
     -------
     ReportResult
+        With ``status`` :data:`safegrasp.status.COMPLETED`.
 
     Raises
     ------
@@ -242,58 +330,21 @@ def build_report(design_paths_or_designs, out_dir, quick: bool = False, progress
     t0 = time.perf_counter()
     designs = _load(design_paths_or_designs)
     secs = list(SECTIONS if sections is None else sections)
-    built: list[Section] = []
-    timing: dict[str, float] = {}
     with Progress(len(secs), "report", enabled=None if progress else False) as p, \
             _background(background and sections is None) as ex:
         ctx = ReportContext(designs, quick, p)
         ctx.executor = ex
         for job in PREFETCH:
             job(ctx)
-        # evaluation order: deferred sections (they wait for background jobs) after the others, the last
-        # section (findings) at the end; the report shows them in the order given
-        last = secs[-1:] if secs and secs[-1] is section_findings else []
-        body = [b for b in secs if b not in last]
-        order = [b for b in body if not getattr(b, "deferred", False)] \
-            + [b for b in body if getattr(b, "deferred", False)] + last
-        done: dict = {}
-        for build in order:
-            ts = time.perf_counter()
-            p.update(0, note=(build.__doc__ or build.__name__).strip().splitlines()[0][:60])
-            if build in last:   # findings in the order the sections are shown
-                ctx.findings = [f for b in body for f in done[b].findings]
-            s = build(ctx)
-            merge_data(ctx.data, s.data)
-            ctx.findings += s.findings
-            done[build] = s
-            timing[s.key] = time.perf_counter() - ts
-            p.update(1, note=f"{s.title} done")
-        built = [done[b] for b in secs]
+        built, timing = _run_sections(ctx, secs, p)
         p.update(0, note="writing")
-        names = ", ".join(d.name for d in designs)
-        title = f"safegrasp report: {names}"
-        intro = [Text(f"Designs: {', '.join(f'`{d.name}`' + (f' ({d.source})' if d.source else '') for d in designs)}."
-                      f" Generated by safegrasp {__version__}"
-                      + (" in quick mode (coarser sweeps; the designs' own runs are exact)." if quick else ".")
-                      + " Units are SI unless a column says otherwise; `N` is the normal force of one jaw. Every "
-                        "number shown is in `data.json`.")]
-        data = {"safegrasp_version": __version__, "quick": quick,
-                "sections": [{"key": s.key, "title": s.title} for s in built]}
-        merge_data(data, ctx.data)
-        data["runs"] = ctx.runs
-        data["findings"] = [f.sentence for f in ctx.findings]
-        data = jsonable(data)
-        md = render_markdown(title, intro, built)
-        page = render_html(title, intro, built, ctx.figures)
-        files = []
-        with atomic_directory(out_dir) as tmp:
-            for f in ctx.figures.values():
-                atomic_write_bytes(tmp / "figures" / f"{f.name}.png", f.png)
-                atomic_write_text(tmp / "figures" / f"{f.name}.svg", f.svg)
-                files += [f"figures/{f.name}.png", f"figures/{f.name}.svg"]
-            atomic_write_text(tmp / "index.html", page)
-            atomic_write_text(tmp / "report.md", md)
-            atomic_write_json(tmp / "data.json", data)
-            files = ["index.html", "report.md", "data.json"] + files
+        title = f"safegrasp report: {', '.join(d.name for d in designs)}"
+        intro = _intro(designs, quick)
+        data = _report_data(ctx, built, quick)
+        files = _write_report(out_dir, ctx.figures, render_html(title, intro, built, ctx.figures),
+                              render_markdown(title, intro, built), data)
+    message = (f"wrote {len(built)} sections, {len(ctx.figures)} figures and {len(data['findings'])} findings "
+               f"for {len(designs)} design(s) to {out_dir}")
     return ReportResult(out_dir=Path(out_dir), files=files, data=data, sections=[s.title for s in built],
-                        seconds=time.perf_counter() - t0, section_seconds=timing, quick=quick)
+                        seconds=time.perf_counter() - t0, section_seconds=timing, quick=quick,
+                        status=st.COMPLETED, message=message)

@@ -171,6 +171,29 @@ def velocity_profile(series) -> Figure:
 # paper Figs 5, 6: time histories
 # --------------------------------------------------------------------------
 
+def _reference_lines(axes, j: int, refs: dict, t0: float, t1: float) -> None:
+    """The closed forms of :func:`time_histories` in column ``j`` (window ``t0``..``t1``, s)."""
+    ax0 = axes[0, j]
+    if refs.get("N_star") is not None:
+        ax0.axhline(refs["N_star"], ls="--", **_REF, label=f"settled N* = {refs['N_star']:.4g} N")
+    if refs.get("N_min") is not None:
+        ax0.axhline(refs["N_min"], ls=":", **_REF, label=f"N_min(c) = {refs['N_min']:.4g} N")
+    ramp = refs.get("ramp")
+    if ramp and t0 <= ramp["t_s"] <= t1:
+        ts = ramp["t_s"]
+        tt = np.array([0.0, ts])
+        ax0.plot(tt * 1e3, ramp["kv"] * tt, color="#D55E00", lw=0.9, ls="-.",
+                 label=f"ramp k*v*t (c = 0), stops at {ts * 1e3:.3g} ms")
+        ax0.axvline(ts * 1e3, color="#D55E00", lw=0.6, ls="-.")
+        axes[3, j].axhline(-ramp["slip"] * 1e3, color="#D55E00", lw=0.9, ls="-.",
+                           label=f"ramp slip -g*t_s^2/6 = {-ramp['slip'] * 1e3:.3g} mm")
+    if refs.get("F_stick") is not None:
+        axes[1, j].axhline(refs["F_stick"], ls="--", **_REF, label=f"stick m(g+a)/2 = {refs['F_stick']:.4g} N")
+    if refs.get("M_stick") is not None:
+        axes[2, j].axhline(refs["M_stick"] * 1e3, ls="--", **_REF,
+                           label=f"stick c*F = {refs['M_stick'] * 1e3:.3g} N mm")
+
+
 @_styled
 def time_histories(title, t, N, F, M_o, slip, rotation, mode, refs, windows) -> Figure:
     """N, F, M_o, slip, rotation and the friction mode against time (paper Figs 5, 6).
@@ -204,25 +227,7 @@ def time_histories(title, t, N, F, M_o, slip, rotation, mode, refs, windows) -> 
             ax.plot(tm[k], y[k], color="#0072B2", lw=1.2, label="simulated")
             if j == 0:
                 ax.set_ylabel(lab)
-        ax0 = axes[0, j]
-        if refs.get("N_star") is not None:
-            ax0.axhline(refs["N_star"], ls="--", **_REF, label=f"settled N* = {refs['N_star']:.4g} N")
-        if refs.get("N_min") is not None:
-            ax0.axhline(refs["N_min"], ls=":", **_REF, label=f"N_min(c) = {refs['N_min']:.4g} N")
-        ramp = refs.get("ramp")
-        if ramp and t0 <= ramp["t_s"] <= t1:
-            ts = ramp["t_s"]
-            tt = np.array([0.0, ts])
-            ax0.plot(tt * 1e3, ramp["kv"] * tt, color="#D55E00", lw=0.9, ls="-.",
-                     label=f"ramp k*v*t (c = 0), stops at {ts * 1e3:.3g} ms")
-            ax0.axvline(ts * 1e3, color="#D55E00", lw=0.6, ls="-.")
-            axes[3, j].axhline(-ramp["slip"] * 1e3, color="#D55E00", lw=0.9, ls="-.",
-                               label=f"ramp slip -g*t_s^2/6 = {-ramp['slip'] * 1e3:.3g} mm")
-        if refs.get("F_stick") is not None:
-            axes[1, j].axhline(refs["F_stick"], ls="--", **_REF, label=f"stick m(g+a)/2 = {refs['F_stick']:.4g} N")
-        if refs.get("M_stick") is not None:
-            axes[2, j].axhline(refs["M_stick"] * 1e3, ls="--", **_REF,
-                               label=f"stick c*F = {refs['M_stick'] * 1e3:.3g} N mm")
+        _reference_lines(axes, j, refs, t0, t1)
         # mode strip
         axm = axes[5, j]
         for a, b, mval in _runs(mode[idx] if idx.size else []):

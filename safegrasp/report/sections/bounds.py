@@ -10,16 +10,18 @@ no-slip bound, with its slip and rotation.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from .. import figures
-from ...errors import SolverError
+from ...bounds.no_slip import no_slip_bound
 from ...bounds.slip_allowed import optimize_grasp
+from ...errors import SolverError
+from ..blocks import Finding, Heading, Note, Section, Table, Text, fmt
 from ..variants import variants
 from .tuning import tuned_variant
-from ..blocks import Finding, Heading, Note, Section, Table, Text, fmt
-from ...bounds.no_slip import no_slip_bound
 
-__all__ = ["section_bounds", "controller_variants", "lower_bound"]
-
+__all__ = ["section_bounds", "compute_bounds", "format_bounds", "BoundsData", "DesignBounds",
+           "controller_variants", "lower_bound", "slip_allowed"]
 
 
 def lower_bound(ctx, d):
@@ -37,14 +39,19 @@ def controller_variants(ctx, d):
     return out
 
 
-def _slip_allowed(ctx, d):
-    """Least mean force with |slip| <= slip_tol, |rotation| <= rot_tol (moving designs only)."""
+def slip_allowed(ctx, d):
+    """Least mean force with |slip| <= slip_tol, |rotation| <= rot_tol (moving designs only), memoised per report.
+
+    Returns the :func:`~safegrasp.bounds.slip_allowed.optimize_grasp` result, the
+    :class:`~safegrasp.errors.SolverError` it raised, or None for a stationary design.
+    """
     if d.motion.kind == "stationary":
         return None
     dt = 2e-3 if ctx.quick else 1e-3
     K = 4 if ctx.quick else 10
     # the optimum has no controller: drop the rate so the coarser grid stays a valid design
     dd = d.replace({"sim.dt": max(dt, d.sim.dt), "controller.rate": 0.0})
+
     def run():
         try:
             return optimize_grasp(dd, d.tuning.slip_tol, d.tuning.rot_tol, taxels=K)
@@ -53,86 +60,165 @@ def _slip_allowed(ctx, d):
     return ctx.memo(f"optimize:{d.name}", run)
 
 
-def section_bounds(ctx) -> Section:
-    """Section: lower bounds against controllers."""
-    blocks = [Text(
-        "The no-slip lower bound is the least normal force `N(t)` with which no controller lets the object "
-        "slip: at every step the stick wrench `(m*(g + a)/2, c*F)` must lie in the exact limit set of `N`, "
-        "solved as a second-order-cone program (cvxpy + Clarabel) for the design's own object, with the "
-        "actuator's rate limit if it has one. An ideal velocity step is an impulse that no finite force holds: "
-        "it is excluded from the requirement, so for a moving design this bound holds the object before and "
-        "after the step. For a moving design the least force that keeps `|slip|` and `|rotation|` within the "
-        "`[tuning]` tolerances is computed too (full grasp dynamics, Coulomb friction on K taxels as "
-        "complementarity constraints driven to the exact limit, IPOPT), and replayed in the exact simulator. "
-        "Each controller's mean and peak force are given as ratios to the no-slip bound's mean.")]
-    data, findings = {}, []
+@dataclass
+class DesignBounds:
+    """One design's lower bounds and its controllers against them.
+
+    Attributes
+    ----------
+    design : Design
+    trajectory : dict
+        The no-slip bound's summary (:meth:`TrajectoryBound.summary`).
+    slip_allowed : dict or None
+        The slip-allowed optimum's summary, or ``{status, message}`` if it failed; None for a stationary design.
+    slip_allowed_failed : bool
+    controllers : list of dict
+        Per controller: mean and peak force, their ratios to the no-slip bound's mean, held, slip, rotation.
+    curves : list of (kind, t, N)
+        Each controller's normal force (the figure's lines).
+    bound_curve, slip_allowed_curve : (t, N) or None
+        The no-slip bound and the slip-allowed optimum (the figure's black lines).
+    """
+    design: object
+    trajectory: dict
+    slip_allowed: dict | None
+    slip_allowed_failed: bool
+    controllers: list
+    curves: list
+    bound_curve: tuple
+    slip_allowed_curve: tuple | None
+
+    def to_json(self) -> dict:
+        out = {"trajectory": self.trajectory}
+        if self.slip_allowed is not None:
+            out["slip_allowed"] = self.slip_allowed
+        out["controllers"] = self.controllers
+        return out
+
+
+@dataclass
+class BoundsData:
+    """What the bounds section shows: one :class:`DesignBounds` per design, in order."""
+    designs: list
+
+    def to_json(self) -> dict:
+        """The section's part of ``data.json``."""
+        data = {b.design.name: b.to_json() for b in self.designs}
+        return {"bounds_vs_controllers": data, "bounds": {d: {"trajectory": v["trajectory"]} for d, v in data.items()}}
+
+
+def _controller_rows(ctx, d, LB: float):
+    """Each controller's run on ``d`` against the no-slip bound's mean ``LB``: table rows and force curves."""
+    curves, rows = [], []
+    for kind, dv, ov in controller_variants(ctx, d):
+        r = ctx.simulate(dv)
+        s = r.summary()
+        if kind == "tuned":   # the built-in laws' runs are recorded by the reproduction/offset sections
+            ctx.add_run(d.name, "tuned", s, ov)
+        rows.append({"controller": kind, "mean_normal_force": s["mean_normal_force"],
+                     "peak_normal_force": s["peak_normal_force"], "mean_ratio": s["mean_normal_force"] / LB,
+                     "peak_ratio": s["peak_normal_force"] / LB, "held": s["held"], "slip": s["slip"],
+                     "rotation": s["rotation"], "max_abs_slip": s["max_abs_slip"], "overrides": ov})
+        curves.append((kind, r.t, r.N))
+    return rows, curves
+
+
+def _design_bounds(ctx, d) -> DesignBounds:
+    lb = lower_bound(ctx, d)
+    sa = slip_allowed(ctx, d)
+    failed = isinstance(sa, SolverError)
+    if failed:
+        sa_json = {"status": sa.status, "message": str(sa)}
+    else:
+        sa_json = None if sa is None else sa.summary()
+    rows, curves = _controller_rows(ctx, d, lb.mean_normal_force)
+    return DesignBounds(design=d, trajectory=lb.summary(), slip_allowed=sa_json, slip_allowed_failed=failed,
+                        controllers=rows, curves=curves, bound_curve=(lb.t, lb.N),
+                        slip_allowed_curve=None if (sa is None or failed) else (sa.t, sa.N))
+
+
+def compute_bounds(ctx) -> BoundsData:
+    """Every design's lower bounds, and every controller (the tuned one too) against them."""
     # every bound first: they overlap the tuning running in the background, which the rows below need
     for d in ctx.designs:
         ctx.status(f"bounds: {d.name}")
         lower_bound(ctx, d)
-        _slip_allowed(ctx, d)
-    for d in ctx.designs:
-        blocks.append(Heading(d.name))
-        lb = lower_bound(ctx, d)
-        sa = _slip_allowed(ctx, d)
-        entry = {"trajectory": lb.summary()}
-        bound_rows = [["no-slip bound (cvxpy)", fmt(lb.mean_normal_force, "N"), fmt(lb.peak_normal_force, "N"),
-                       lb.status, fmt(lb.solve_time, "s", 3)]]
-        if isinstance(sa, SolverError):
-            entry["slip_allowed"] = {"status": sa.status, "message": str(sa)}
-            blocks.append(Note(f"The slip-allowed optimum failed: {sa} (status `{sa.status}`)."))
-        elif sa is not None:
-            entry["slip_allowed"] = sa.summary()
-            bound_rows.append([f"least force with |slip| <= {fmt(d.tuning.slip_tol * 1e3, 'mm', 3)}, |rotation| "
-                               f"<= {fmt(d.tuning.rot_tol, 'rad', 3)} ({sa.summary()['taxels']} taxels)",
-                               fmt(sa.mean_normal_force, "N"), fmt(sa.peak_normal_force, "N"), sa.status,
-                               fmt(sa.solve_time, "s", 3)])
-        blocks.append(Table(["bound", "mean N", "peak N", "status", "solve time"], bound_rows,
-                            caption=f"Lower bounds for `{d.name}` (one jaw)"))
-        LB = lb.mean_normal_force
-        curves, rows = [], []
-        for kind, dv, ov in controller_variants(ctx, d):
-            r = ctx.simulate(dv)
-            s = r.summary()
-            if kind == "tuned":   # the built-in laws' runs are recorded by the reproduction/offset sections
-                ctx.add_run(d.name, "tuned", s, ov)
-            ratio_mean = s["mean_normal_force"] / LB
-            ratio_peak = s["peak_normal_force"] / LB
-            row = {"controller": kind, "mean_normal_force": s["mean_normal_force"],
-                   "peak_normal_force": s["peak_normal_force"], "mean_ratio": ratio_mean, "peak_ratio": ratio_peak,
-                   "held": s["held"], "slip": s["slip"], "rotation": s["rotation"],
-                   "max_abs_slip": s["max_abs_slip"], "overrides": ov}
-            rows.append(row)
-            curves.append((kind, r.t, r.N))
-        entry["controllers"] = rows
-        data[d.name] = entry
-        blocks.append(Table(
-            ["controller", "mean N", "peak N", "mean / bound", "peak / bound", "held", "slip", "rotation"],
-            [[figures.CONTROLLER_LABEL[x["controller"]], fmt(x["mean_normal_force"], "N"), fmt(x["peak_normal_force"], "N"),
-              fmt(x["mean_ratio"], "", 4), fmt(x["peak_ratio"], "", 4), fmt(x["held"]),
-              fmt(x["slip"], "mm", 3, 1e3), fmt(x["rotation"], "mrad", 3, 1e3)] for x in rows],
-            caption=f"Controllers on `{d.name}` against its no-slip bound ({fmt(LB, 'N')} mean)"))
-        sa_curve = None if (sa is None or isinstance(sa, SolverError)) else (sa.t, sa.N)
-        fig = figures.bounds_vs_controllers(d.name, lb.t, lb.N, sa_curve, curves)
-        blocks.append(ctx.figure(fig, f"bounds_{ctx.slug(d.name)}",
-                                 f"`{d.name}`: normal force of each controller against the lower bounds."))
-        findings += _findings(d, LB, rows, sa)
-    return Section("bounds", "Lower bounds against controllers", blocks, data={"bounds_vs_controllers": data,
-                   "bounds": {d: {"trajectory": v["trajectory"]} for d, v in data.items()}},
-                   findings=findings)
+        slip_allowed(ctx, d)
+    return BoundsData([_design_bounds(ctx, d) for d in ctx.designs])
+
+
+def _bound_table(b: DesignBounds) -> Table:
+    d, lb, sa = b.design, b.trajectory, b.slip_allowed
+    rows = [["no-slip bound (cvxpy)", fmt(lb["mean_normal_force"], "N"), fmt(lb["peak_normal_force"], "N"),
+             lb["status"], fmt(lb["solve_time"], "s", 3)]]
+    if sa is not None and not b.slip_allowed_failed:
+        rows.append([f"least force with |slip| <= {fmt(d.tuning.slip_tol * 1e3, 'mm', 3)}, |rotation| "
+                     f"<= {fmt(d.tuning.rot_tol, 'rad', 3)} ({sa['taxels']} taxels)",
+                     fmt(sa["mean_normal_force"], "N"), fmt(sa["peak_normal_force"], "N"), sa["status"],
+                     fmt(sa["solve_time"], "s", 3)])
+    return Table(["bound", "mean N", "peak N", "status", "solve time"], rows,
+                 caption=f"Lower bounds for `{d.name}` (one jaw)")
+
+
+def _design_blocks(ctx, b: DesignBounds) -> list:
+    """Heading, bound table, controller table and figure of one design."""
+    d, LB = b.design, b.trajectory["mean_normal_force"]
+    blocks = [Heading(d.name)]
+    if b.slip_allowed_failed:
+        blocks.append(Note(f"The slip-allowed optimum failed: {b.slip_allowed['message']} "
+                           f"(status `{b.slip_allowed['status']}`)."))
+    blocks.append(_bound_table(b))
+    blocks.append(Table(
+        ["controller", "mean N", "peak N", "mean / bound", "peak / bound", "held", "slip", "rotation"],
+        [[figures.CONTROLLER_LABEL[x["controller"]], fmt(x["mean_normal_force"], "N"),
+          fmt(x["peak_normal_force"], "N"), fmt(x["mean_ratio"], "", 4), fmt(x["peak_ratio"], "", 4),
+          fmt(x["held"]), fmt(x["slip"], "mm", 3, 1e3), fmt(x["rotation"], "mrad", 3, 1e3)] for x in b.controllers],
+        caption=f"Controllers on `{d.name}` against its no-slip bound ({fmt(LB, 'N')} mean)"))
+    fig = figures.bounds_vs_controllers(d.name, *b.bound_curve, b.slip_allowed_curve, b.curves)
+    blocks.append(ctx.figure(fig, f"bounds_{ctx.slug(d.name)}",
+                             f"`{d.name}`: normal force of each controller against the lower bounds."))
+    return blocks
+
+
+_INTRO = (
+    "The no-slip lower bound is the least normal force `N(t)` with which no controller lets the object "
+    "slip: at every step the stick wrench `(m*(g + a)/2, c*F)` must lie in the exact limit set of `N`, "
+    "solved as a second-order-cone program (cvxpy + Clarabel) for the design's own object, with the "
+    "actuator's rate limit if it has one. An ideal velocity step is an impulse that no finite force holds: "
+    "it is excluded from the requirement, so for a moving design this bound holds the object before and "
+    "after the step. For a moving design the least force that keeps `|slip|` and `|rotation|` within the "
+    "`[tuning]` tolerances is computed too (full grasp dynamics, Coulomb friction on K taxels as "
+    "complementarity constraints driven to the exact limit, IPOPT), and replayed in the exact simulator. "
+    "Each controller's mean and peak force are given as ratios to the no-slip bound's mean.")
+
+
+def format_bounds(ctx, data: BoundsData) -> Section:
+    """The bounds section's blocks from :func:`compute_bounds`."""
+    blocks, findings = [Text(_INTRO)], []
+    for b in data.designs:
+        blocks += _design_blocks(ctx, b)
+        findings += _findings(b)
+    return Section("bounds", "Lower bounds against controllers", blocks, data=data.to_json(), findings=findings)
+
+
+def section_bounds(ctx) -> Section:
+    """Section: lower bounds against controllers."""
+    return format_bounds(ctx, compute_bounds(ctx))
 
 
 section_bounds.deferred = True   # it waits for the background tuning (the tuned law's row)
 
 
-def _findings(d, LB, rows, sa):
+def _findings(b: DesignBounds) -> list:
+    d, LB, rows = b.design, b.trajectory["mean_normal_force"], b.controllers
     out = []
     by = {r["controller"]: r for r in rows}
     held = [r for r in rows if r["held"]]
     if held:
         best = min(held, key=lambda r: r["mean_ratio"])
         out.append(Finding(
-            f"`{d.name}`: the least mean force of the controllers that hold is the {figures.CONTROLLER_LABEL[best['controller']]}'s, "
+            f"`{d.name}`: the least mean force of the controllers that hold is the "
+            f"{figures.CONTROLLER_LABEL[best['controller']]}'s, "
             f"{fmt(best['mean_normal_force'], 'N', 4)}, {fmt((best['mean_ratio'] - 1) * 100, '%', 3)} above the "
             f"no-slip lower bound {fmt(LB, 'N', 5)}."))
     t = by.get("tuned")
@@ -150,11 +236,12 @@ def _findings(d, LB, rows, sa):
             + ("" if f["held"] else "; it does not hold the object") + ".",
             claim="the controller can hold the object with minimum necessary normal force"
             if d.motion.kind == "stationary" else None))
-    if sa is not None and not isinstance(sa, SolverError):
-        rp = sa.summary()["replay"]
+    sa = b.slip_allowed
+    if sa is not None and not b.slip_allowed_failed:
+        rp = sa["replay"]
         out.append(Finding(
             f"`{d.name}`: allowing |slip| <= {fmt(d.tuning.slip_tol * 1e3, 'mm', 3)} through the velocity step, "
-            f"the least mean force is {fmt(sa.mean_normal_force, 'N', 5)} (a {fmt(sa.peak_normal_force, 'N', 4)} "
+            f"the least mean force is {fmt(sa['mean_normal_force'], 'N', 5)} (a {fmt(sa['peak_normal_force'], 'N', 4)} "
             f"peak at the step); replayed exactly it slips {fmt(rp['slip'] * 1e3, 'mm', 3)} and turns "
             f"{fmt(rp['rotation'] * 1e3, 'mrad', 3)}."))
     return out

@@ -12,14 +12,18 @@ and the controller rates at which each set of gains is stable.
 from __future__ import annotations
 
 from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
 
 from .. import figures
+from ... import status as st
+from ...errors import SolverError
 from ...linear.force_loop import linear_analysis, rate_stability
 from ...physics.controllers import PAPER_GAINS
 from ..blocks import Finding, Heading, Note, Section, Table, Text, fmt
 from ...tuning.tune import tune
 
-__all__ = ["section_tuning", "tuning_design", "tuned", "prefetch"]
+__all__ = ["section_tuning", "compute_tuning", "format_tuning", "TuningData", "TuningFailure", "tuning_design",
+           "tuned", "tuned_variant", "prefetch"]
 
 #: Quick mode: one start and a short continuation (tests); the full report uses tune()'s defaults.
 QUICK = dict(n_starts=1, eps_schedule=(1e-2, 1e-3), max_iter=20, refine_iter=10)
@@ -48,125 +52,241 @@ def prefetch(ctx) -> None:
         ctx.background["tuning"] = ctx.executor.submit(_tune_job, d, ctx.quick)
 
 
+@dataclass
+class TuningFailure:
+    """A tuning that raised :class:`~safegrasp.errors.SolverError` without a partial result.
+
+    Attributes
+    ----------
+    status : str
+        The error's status (:mod:`safegrasp.status`).
+    message : str
+        The error's one-line message.
+    """
+    status: str
+    message: str
+
+    @property
+    def success(self) -> bool:
+        return False
+
+
+def _wait_or_tune(ctx, d):
+    """The background tuning's result, or the tuning run here if there is no background job (or it died)."""
+    fut = ctx.background.pop("tuning", None)
+    if fut is not None:
+        ctx.status(f"waiting for the tuning of the force law on {d.name} (background process)")
+        try:
+            return fut.result()
+        except BrokenProcessPool:   # the worker died (e.g. killed): tune here instead
+            pass
+    ctx.status(f"tuning the force law on {d.name} (IPOPT on the CasADi closed loop)")
+    return _tune_job(d, ctx.quick)
+
+
 def tuned(ctx):
-    """The report's tuning result (memoised): ``None`` if no design has a feedback controller."""
+    """The report's tuning result (memoised).
+
+    Returns
+    -------
+    TuningResult, TuningFailure or None
+        ``None`` if no design has a feedback controller.  A tuning that
+        raised :class:`~safegrasp.errors.SolverError` gives its partial
+        result (``e.result``) if it has one, else a :class:`TuningFailure`:
+        the report says the tuning failed instead of failing itself.
+    """
     d = tuning_design(ctx.designs)
     if d is None:
         return None
 
     def run():
-        fut = ctx.background.pop("tuning", None)
-        if fut is not None:
-            ctx.status(f"waiting for the tuning of the force law on {d.name} (background process)")
-            try:
-                return fut.result()
-            except BrokenProcessPool:   # the worker died (e.g. killed): tune here instead
-                pass
-        ctx.status(f"tuning the force law on {d.name} (IPOPT on the CasADi closed loop)")
-        return _tune_job(d, ctx.quick)
+        try:
+            return _wait_or_tune(ctx, d)
+        except SolverError as e:
+            return e.result if e.result is not None else TuningFailure(e.status, str(e))
     return ctx.memo("tuning", run)
 
 
 def tuned_variant(ctx, d):
-    """``(design with the tuned gains, overrides)`` for design ``d``, or None."""
+    """``(design with the tuned gains, overrides)`` for design ``d``, or None (no tuning, or it failed)."""
     t = tuned(ctx)
-    if t is None or t.status not in ("solved", "solved_after_tightening"):
+    if t is None or t.status not in (st.SOLVED, st.SOLVED_AFTER_TIGHTENING):
         return None
     ov = {"controller.kind": "force", **{f"controller.{k}": float(v) for k, v in t.gains.items()}}
     return d.replace(ov), ov
 
 
-def _analysis_row(label, a, rs):
-    s = a.summary()
+@dataclass
+class TuningData:
+    """What the tuning section shows.
+
+    Attributes
+    ----------
+    design : str or None
+        The design tuned on; None if no design has a feedback controller.
+    summary : dict or None
+        :meth:`TuningResult.summary`; None if the tuning failed without a result.
+    failure : TuningFailure or None
+        Why the tuning failed without a result.
+    distributions : dict
+        ``{"tuned" | "force": (final slip (m), mean force / bound, held)}`` per validation scenario.
+    linear : dict
+        ``design -> {"paper" | "tuned": {"analysis": LinearAnalysis.summary(), "rates": rate_stability}}``
+        for every feedback design.
+    quick : bool
+    """
+    design: str | None
+    summary: dict | None = None
+    failure: TuningFailure | None = None
+    distributions: dict = field(default_factory=dict)
+    linear: dict = field(default_factory=dict)
+    quick: bool = False
+
+    def to_json(self) -> dict:
+        """The section's part of ``data.json``."""
+        if self.design is None:
+            return {"tuning": None}
+        if self.summary is None:
+            tuning = {"design": self.design, "status": self.failure.status, "message": self.failure.message}
+        else:
+            tuning = {"design": self.design, **self.summary}
+        return {"tuning": tuning, "linear_analysis": self.linear}
+
+
+def _linear_analyses(ctx, gains: dict) -> dict:
+    """The stick loop of every feedback design with each set of ``k_N`` in ``gains`` (label -> k_N)."""
+    out = {}
+    for dd in ctx.designs:
+        if dd.controller.kind not in ("force", "limit_surface"):
+            continue
+        ctx.status(f"linear analysis: {dd.name}")
+        for lab, kN in gains.items():
+            a = linear_analysis(dd, k_N=kN, rates=False)
+            out.setdefault(dd.name, {})[lab] = {"analysis": a.summary(), "rates": rate_stability(dd, k_N=kN)}
+    return out
+
+
+def compute_tuning(ctx) -> TuningData:
+    """The report's tuning, its exact validation, and the linear analysis of the paper's and the tuned gains."""
+    t = tuned(ctx)
+    if t is None:
+        return TuningData(design=None, quick=ctx.quick)
+    d = tuning_design(ctx.designs)
+    if isinstance(t, TuningFailure):
+        return TuningData(design=d.name, failure=t, linear=_linear_analyses(ctx, {"paper": PAPER_GAINS["k_N"]}),
+                          quick=ctx.quick)
+    s = t.summary()
+    dist = {"tuned": (t.validation.slip, t.validation.ratio, t.validation.held),
+            "force": (t.paper_validation.slip, t.paper_validation.ratio, t.paper_validation.held)}
+    return TuningData(design=d.name, summary=s, distributions=dist,
+                      linear=_linear_analyses(ctx, {"paper": PAPER_GAINS["k_N"], "tuned": s["gains"]["k_N"]}),
+                      quick=ctx.quick)
+
+
+def _analysis_row(label, s, rs):
     return [label, fmt(s["stable"]), fmt(s["pole_radius"], "", 4), fmt(s["gain_margin"], "", 4),
             fmt(s["phase_margin"], "deg", 4), fmt(s.get("modulus_margin"), "", 3), fmt(s["bandwidth"], "rad/s", 4),
             fmt(s["max_stable_k_N"], "", 4), fmt(rs.get("critical_rate"), "Hz", 5),
             fmt(rs.get("min_stable_rate"), "Hz", 5)]
 
 
-def section_tuning(ctx) -> Section:
-    """Section: tuned gains, validation, and the linear analysis of the stick-mode loop."""
-    t = tuned(ctx)
-    if t is None:
-        return Section("tuning", "Tuning and linear analysis",
-                       [Text("No design has a feedback controller (`force` or `limit_surface`): nothing to tune "
-                             "or analyse.")], data={"tuning": None})
-    d = tuning_design(ctx.designs)
-    s = t.summary()
-    v, pv = s["validation"], s["paper_validation"]
+def _tuning_blocks(ctx, data: TuningData) -> list:
+    """The tuning's method and status, the gains, the validation table and figure."""
+    d, s = data.design, data.summary
+    v, pv, g = s["validation"], s["paper_validation"], s["gains"]
     blocks = [Text(
-        f"The paper's force law tuned on `{d.name}` over the corners and centre of its uncertainty set "
+        f"The paper's force law tuned on `{d}` over the corners and centre of its uncertainty set "
         f"({s['scenarios']['tuning']} scenarios): minimise the mean over scenarios of the time-mean normal force "
         "divided by that scenario's no-slip lower bound, subject to ending in stick with `|slip| <= slip_tol` and "
         "`|rotation| <= rot_tol`, and to a stable sampled stick loop with the required modulus margin. The closed "
         "loop is a symbolic CasADi model with a smooth surrogate of the exact friction step (smoothing driven "
         "down by continuation), differentiated algorithmically and solved by IPOPT from several starts including "
         f"the paper's gains. Status: `{s['status']}`, {fmt(s['solve_time'], 's', 3)}"
-        + (" (quick mode: one start, short continuation)." if ctx.quick else "."))]
+        + (" (quick mode: one start, short continuation)." if data.quick else "."))]
     blocks.append(Table(["gains", "k_N (m/(N s))", "k_mu", "v (m/s)", "v/k_N (N)"],
                         [["paper (k_N read as +0.75)", fmt(PAPER_GAINS["k_N"]), fmt(PAPER_GAINS["k_mu"]),
                           fmt(PAPER_GAINS["v"]), fmt(PAPER_GAINS["v"] / PAPER_GAINS["k_N"], "", 4)],
-                         ["tuned", fmt(t.gains["k_N"], "", 4), fmt(t.gains["k_mu"], "", 5), fmt(t.gains["v"], "", 4),
-                          fmt(t.gains["v"] / t.gains["k_N"], "", 4)]], caption="Gains"))
+                         ["tuned", fmt(g["k_N"], "", 4), fmt(g["k_mu"], "", 5), fmt(g["v"], "", 4),
+                          fmt(g["v"] / g["k_N"], "", 4)]], caption="Gains"))
     blocks.append(Table(
         ["gains", "scenarios", "held", "worst final slip", "worst rotation", "mean force / bound", "violations"],
         [[lab, str(x["scenarios"]), fmt(x["held_fraction"] * 100, "%", 4), fmt(x["worst_slip"], "mm", 3, 1e3),
           fmt(x["worst_rotation"], "mrad", 3, 1e3), fmt(x["mean_ratio"], "", 4), str(x["violations"])]
          for lab, x in (("tuned", v), ("paper", pv))],
-        caption=f"Exact validation on `{d.name}`: tuning scenarios + {v['scenarios'] - s['scenarios']['tuning']} "
+        caption=f"Exact validation on `{d}`: tuning scenarios + {v['scenarios'] - s['scenarios']['tuning']} "
                 f"seeded random scenarios (tolerances: slip {fmt(s['constraints']['slip_tol'], 'mm', 3, 1e3)}, "
                 f"rotation {fmt(s['constraints']['rot_tol'], 'rad', 3)})"))
     if s["rounds"]:
         blocks.append(Note(f"Validation broke a constraint and the tuner tightened and solved again "
                            f"{len(s['rounds'])} time(s)."))
-    fig = figures.validation_distributions(
-        d.name, {"tuned": (t.validation.slip, t.validation.ratio, t.validation.held),
-                 "force": (t.paper_validation.slip, t.paper_validation.ratio, t.paper_validation.held)},
-        s["constraints"]["slip_tol"])
+    fig = figures.validation_distributions(d, data.distributions, s["constraints"]["slip_tol"])
     blocks.append(ctx.figure(fig, "tuning_validation", "Exact validation over the uncertainty set: distribution "
                                                        "of the final slip and of the mean force / lower bound, "
                                                        "tuned against paper gains (open markers: not held)."))
+    return blocks
 
-    # linear analysis of the stick loop, paper vs tuned gains, on every feedback design
-    blocks.append(Heading("Linear analysis of the stick-mode force loop (python-control)"))
-    blocks.append(Text(
+
+def _failure_blocks(data: TuningData) -> list:
+    f = data.failure
+    return [Note(f"The tuning of the force law on `{data.design}` failed: {f.message} (status `{f.status}`). "
+                 "The tuned law is left out of this report; the linear analysis below is of the paper's gains.")]
+
+
+def _linear_blocks(data: TuningData) -> list:
+    """The stick-mode loop of every feedback design, paper against tuned gains."""
+    rows = [[dn] + _analysis_row(lab, e["analysis"], e["rates"]) for dn, by in data.linear.items()
+            for lab, e in by.items()]
+    return [Heading("Linear analysis of the stick-mode force loop (python-control)"), Text(
         "In stick the loop from the commanded closing speed to `N` is `N = k*x`, `x' = u`, with "
         "`u = v - k_N*(N_meas - demand)`; the controller's zero-order hold at `controller.rate` (0: every "
         "simulation step) discretises it, with the actuator lag and the force-sensor filter if the design has "
         "them. Sampled, the pole is `1 - k*k_N*T_s`: stable only if `k*k_N*T_s < 2`. Critical rate: the "
         "sampling rate below which the loop is unstable; least stable rate: the lowest rate the time grid allows "
-        "at which it and every faster one are stable."))
-    rows, an_data = [], {}
-    for dd in ctx.designs:
-        if dd.controller.kind not in ("force", "limit_surface"):
-            continue
-        ctx.status(f"linear analysis: {dd.name}")
-        for lab, kN in (("paper", PAPER_GAINS["k_N"]), ("tuned", t.gains["k_N"])):
-            a = linear_analysis(dd, k_N=kN, rates=False)
-            rs = rate_stability(dd, k_N=kN)
-            rows.append([dd.name] + _analysis_row(lab, a, rs))
-            an_data.setdefault(dd.name, {})[lab] = {"analysis": a.summary(), "rates": rs}
-    blocks.append(Table(["design", "gains", "stable", "pole radius", "gain margin", "phase margin", "modulus margin",
-                         "bandwidth", "max stable k_N", "critical rate", "least stable rate"], rows,
-                        caption="Stick-mode loop at each design's own rate"))
-    findings = [Finding(
-        f"tuned on `{d.name}`, the force law with k_N = {fmt(t.gains['k_N'], '', 4)}, k_mu = "
-        f"{fmt(t.gains['k_mu'], '', 5)}, v = {fmt(t.gains['v'], '', 4)} m/s holds "
-        f"{fmt(v['held_fraction'] * 100, '%', 4)} of {v['scenarios']} exact scenarios of the uncertainty set "
-        f"(worst final slip {fmt(v['worst_slip'] * 1e3, 'mm', 3)}) at {fmt(v['mean_ratio'], '', 4)} times the "
-        f"lower bound; the paper's gains hold {fmt(pv['held_fraction'] * 100, '%', 4)} (worst final slip "
-        f"{fmt(pv['worst_slip'] * 1e3, 'mm', 3)}) at {fmt(pv['mean_ratio'], '', 4)} times.",
-        claim="the controller is robust in presence of mass uncertainties")]
-    if an_data:   # the rates are the same story on every design: state them for the first
-        dn, e = next(iter(an_data.items()))
+        "at which it and every faster one are stable."),
+        Table(["design", "gains", "stable", "pole radius", "gain margin", "phase margin", "modulus margin",
+               "bandwidth", "max stable k_N", "critical rate", "least stable rate"], rows,
+              caption="Stick-mode loop at each design's own rate")]
+
+
+def _findings(data: TuningData) -> list:
+    findings = []
+    if data.summary is not None:
+        s = data.summary
+        v, pv, g = s["validation"], s["paper_validation"], s["gains"]
+        findings.append(Finding(
+            f"tuned on `{data.design}`, the force law with k_N = {fmt(g['k_N'], '', 4)}, k_mu = "
+            f"{fmt(g['k_mu'], '', 5)}, v = {fmt(g['v'], '', 4)} m/s holds "
+            f"{fmt(v['held_fraction'] * 100, '%', 4)} of {v['scenarios']} exact scenarios of the uncertainty set "
+            f"(worst final slip {fmt(v['worst_slip'] * 1e3, 'mm', 3)}) at {fmt(v['mean_ratio'], '', 4)} times the "
+            f"lower bound; the paper's gains hold {fmt(pv['held_fraction'] * 100, '%', 4)} (worst final slip "
+            f"{fmt(pv['worst_slip'] * 1e3, 'mm', 3)}) at {fmt(pv['mean_ratio'], '', 4)} times.",
+            claim="the controller is robust in presence of mass uncertainties"))
+    if data.linear:   # the rates are the same story on every design: state them for the first
+        dn, e = next(iter(data.linear.items()))
         r = e["paper"]["rates"]
         if r.get("critical_rate"):
+            tuned_rate = ("" if "tuned" not in e else
+                          f"; the tuned gains above {fmt(e['tuned']['rates'].get('critical_rate'), 'Hz', 4)}")
             findings.append(Finding(
                 f"`{dn}`: the paper's gains need a controller rate above {fmt(r['critical_rate'], 'Hz', 4)} "
-                f"(`k*k_N/2` without lag or filter) for a stable stick loop; the tuned gains above "
-                f"{fmt(e['tuned']['rates'].get('critical_rate'), 'Hz', 4)}."))
-    return Section("tuning", "Tuning and linear analysis", blocks,
-                   data={"tuning": {"design": d.name, **s}, "linear_analysis": an_data}, findings=findings)
+                f"(`k*k_N/2` without lag or filter) for a stable stick loop{tuned_rate}."))
+    return findings
+
+
+def format_tuning(ctx, data: TuningData) -> Section:
+    """The tuning section's blocks from :func:`compute_tuning`."""
+    if data.design is None:
+        return Section("tuning", "Tuning and linear analysis",
+                       [Text("No design has a feedback controller (`force` or `limit_surface`): nothing to tune "
+                             "or analyse.")], data=data.to_json())
+    blocks = _failure_blocks(data) if data.summary is None else _tuning_blocks(ctx, data)
+    return Section("tuning", "Tuning and linear analysis", blocks + _linear_blocks(data), data=data.to_json(),
+                   findings=_findings(data))
+
+
+def section_tuning(ctx) -> Section:
+    """Section: tuned gains, validation, and the linear analysis of the stick-mode loop."""
+    return format_tuning(ctx, compute_tuning(ctx))
 
 
 section_tuning.deferred = True   # it waits for the background tuning
