@@ -4,7 +4,10 @@ Prints the median wall time over repeated runs (compilation excluded) of
 
 * the paper case 1: closed loop, 0.3 s simulated at dt = 1e-5 (30 000 steps);
   goal <= 50 ms;
-* a constant-grip hold test: 1 s at dt = 1e-3 (1000 steps); goal <= 2 ms.
+* a constant-grip hold test: 1 s at dt = 1e-3 (1000 steps); goal <= 2 ms;
+* the same two with the sensor of the hardware loop on (1 kHz sampling of a 5 kHz
+  controller... see HARDWARE below: noise, a 2-sample delay, quantisation): goal
+  at most 1.5x the same case without it (issue: hardware loop).
 
 Run: ``python bench/simulate.py [--repeat 30]``.
 """
@@ -18,6 +21,12 @@ from timing import timed
 from safegrasp.physics.contact import n_min
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The sensor of the hardware loop on the paper's case: every step sampled (the paper's controller runs every
+#: step), white noise on N, F and M_o, quantised, read two samples late.
+HARDWARE = {"sensor.noise_force": 0.02, "sensor.noise_moment": 2e-4, "sensor.resolution_force": 0.005,
+            "sensor.resolution_moment": 5e-5, "sensor.delay": 2e-5, "sensor.seed": 3}
+#: The same on the hold test's 1 ms grid (the constant grip reads nothing, the sensor still samples).
+HARDWARE_HOLD = {**HARDWARE, "sensor.delay": 2e-3}
 
 
 def main():
@@ -28,17 +37,20 @@ def main():
     hold = paper.replace({"controller.kind": "constant",
                           "controller.normal_force": 1.05 * n_min(0, 0.001, 1.0, 0.4, 0.2),
                           "sim.duration": 1.0, "sim.dt": 1e-3})
-    rows = [
-        ("paper case 1 (30 000 steps, closed loop)", lambda: sg.simulate(paper), 50e-3),
-        ("constant-grip hold test (1000 steps)", lambda: sg.simulate(hold), 2e-3),
-        ("  kernel only, paper case 1", None, None),
-    ]
+    paper_hw, hold_hw = paper.replace(HARDWARE), hold.replace(HARDWARE_HOLD)
     from safegrasp.simulation import kernel
     P, Q, seg = kernel.pack(paper)
     H = kernel.new_history(int(Q[3]))
+    CL = kernel.new_controller_log(int(Q[3]), int(Q[2]))
     S = kernel.new_summary()
-    rows[2] = ("  kernel only, paper case 1 (no Python wrapper)",
-               lambda: kernel.run(P, Q, *seg, kernel.NO_SCHEDULE, True, H, S), None)
+    rows = [
+        ("paper case 1 (30 000 steps, closed loop)", lambda: sg.simulate(paper), 50e-3),
+        ("constant-grip hold test (1000 steps)", lambda: sg.simulate(hold), 2e-3),
+        ("  kernel only, paper case 1 (no Python wrapper)",
+         lambda: kernel.run(P, Q, *seg, kernel.NO_SCHEDULE, True, H, CL, S), None),
+        ("paper case 1, noise + delay + quantisation", lambda: sg.simulate(paper_hw), 50e-3),
+        ("hold test, noise + delay + quantisation", lambda: sg.simulate(hold_hw), 2e-3),
+    ]
     print(f"{'case':<48} {'median':>10} {'min':>10} {'max':>10} {'goal':>8}")
     for name, fn, goal in rows:
         tm = timed(fn, a.repeat)

@@ -1,76 +1,110 @@
-"""Speed of the gain tuner (issue: gain tuning).
+"""The gain tuner against a gradient-free baseline (issue: safe controllers).
 
-Prints the median wall time over repeated runs (one warm-up run excluded:
-it compiles the model with gcc and the simulator with numba) of
+For each case it runs, ``--repeat`` times (after one warm-up of each, which
+compiles the simulator):
 
-* ``tune`` on the paper's moving design (9 scenarios: corners and centre of
-  ``[uncertainty]``; 3 starts, eps 1e-2 -> 1e-3 -> 1e-4, 209 exact validation
-  scenarios for the tuned and 209 for the paper's gains included); goal <= 180 s;
-* the exact validation of 200 random scenarios (one set of gains); goal <= 30 s;
+* ``safegrasp.tune`` (exact Sobol batch, exact compass search, CasADi/IPOPT
+  trust-region steps, exact validation; see :mod:`safegrasp.tuning.tune`);
+* the baseline: ``scipy.optimize.differential_evolution`` on the exact
+  batch simulator -- popsize 10, 30 generations, Sobol initialisation,
+  seed 1, no polish, constraint violations as a penalty (objective + 10 *
+  violation) -- on the same tuning scenarios (the same noise realisations),
+  the same lower bounds, ranges, stability limit and constraints, and then
+  the same exact validation;
 
-and, for information, one cold ``safegrasp tune`` command (a fresh process:
-imports, JIT compilation and all), and the tuned result.
+and prints both validated objectives (mean over the tuning and the random
+validation scenarios of mean N / lower bound; lower is better) with the
+violations, the worst peak against the crush limit, and the median wall
+times.  Both times include the validation of the result; ``tune``'s also
+includes the validation of the paper's gains, which it reports besides.
 
-Run: ``python bench/tuning.py [--repeat 3] [--controller force]``.
+Cases: ``paper_moving`` (the paper's force law, corners and centre of the
+uncertainty set) and ``gripper_1khz`` (the preview law at 1 kHz with its
+delay and noise, crush limit 25 N).
+
+Run: ``python bench/tuning.py [--repeat 3] [--case paper_moving|gripper_1khz|all]``.
 """
 from __future__ import annotations
 
 import argparse
-import subprocess
-import sys
-import tempfile
+import statistics
 import time
 from pathlib import Path
 
+import numpy as np
+from scipy.optimize import differential_evolution
+
 import safegrasp as sg
-from timing import timed
 from safegrasp.tuning import validation as tv
-from safegrasp.tuning.tune import tune
+from safegrasp.tuning.exact_search import Evaluator, to_gains
+from safegrasp.tuning.scenarios import prepare
 
 ROOT = Path(__file__).resolve().parents[1]
+PREVIEW = {"controller.kind": "preview", "controller.horizon": 0.3, "controller.probe": 100.0,
+           "controller.k_N": 0.02, "controller.k_mu": 1.03, "controller.v": 0.002,
+           "estimator.kind": "limit_surface", "estimator.com": "moment"}
+CASES = {"paper_moving": ("paper_moving.toml", {}, "force"),
+         "gripper_1khz": ("gripper_1khz.toml", PREVIEW, "preview")}
+
+
+def baseline(design, controller):
+    """Differential evolution on the exact batch simulator; returns ``(gains, validation, seconds)``."""
+    t0 = time.perf_counter()
+    s = prepare(design, controller, None, 0, 0, 1000, 3)
+    tn = s.design.tuning
+    ev = Evaluator(s.design, s.scenarios, s.bounds, tn.slip_tol, tn.rot_tol)
+
+    def f(z):
+        sc = ev.evaluate(z[None, :])
+        return float(sc.J[0] + 10.0 * sc.V[0])
+
+    r = differential_evolution(f, list(zip(s.zlo, s.zhi)), popsize=10, maxiter=30, init="sobol", seed=1,
+                               polish=False, tol=0.0, atol=0.0)
+    g = to_gains(r.x)
+    va = tv.validate(s.design, g, s.scenarios, s.bounds, tn.slip_tol, tn.rot_tol)
+    vb = tv.validate(s.design, g, s.val_scenarios, s.val_bounds, tn.slip_tol, tn.rot_tol)
+    return g, tv.merge(va, vb), time.perf_counter() - t0, ev.evaluations
+
+
+def ours(design, controller):
+    t0 = time.perf_counter()
+    try:
+        r = sg.tune(design, controller=controller)
+    except sg.SolverError as e:
+        r = e.result
+    return r.gains, r.validation, time.perf_counter() - t0, r.evaluations
+
+
+def _line(name, g, v, secs, evals):
+    s = v.summary()
+    peak = f", worst peak {s['peak_force_max']:.4g} N (limit {s['crush_limit']:g})" if s["crush_limit"] else ""
+    print(f"  {name:9s} {statistics.median(secs):7.2f} s (runs {', '.join(f'{x:.1f}' for x in secs)}), "
+          f"{evals} candidates; validated objective {v.mean_ratio:.5f}, {v.violations} of {v.scenarios} violate"
+          f"{peak}; gains k_N {g['k_N']:.4g}, k_mu {g['k_mu']:.4g}, v {g['v']:.4g}")
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--controller", default="force", choices=("force", "limit_surface"))
-    ap.add_argument("--no-cli", action="store_true", help="skip the cold CLI run")
+    ap.add_argument("--case", default="all", choices=("all", *CASES))
     a = ap.parse_args()
-    d = sg.load_design(ROOT / "designs" / "paper_moving.toml")
-
-    tm = timed(lambda: tune(d, controller=a.controller), a.repeat)
-    med, lo, hi, r = tm.median, tm.min, tm.max, tm.out
-    val = tv.validation_scenarios(d, 200, seed=1)
-    lb, _ = tv.lower_bounds(d, val)
-    vt = timed(lambda: tv.validate(r.design, r.gains, val, lb, d.tuning.slip_tol, d.tuning.rot_tol),
-               max(a.repeat, 5))
-    vmed, vlo, vhi, v = vt.median, vt.min, vt.max, vt.out
-    print(f"{'case':<58} {'median':>9} {'min':>9} {'max':>9} {'goal':>7}")
-    for name, (m, l, h), goal in (
-            (f"tune paper_moving, 9 scenarios, {a.controller} ({a.repeat} runs)", (med, lo, hi), 180.0),
-            ("exact validation, 200 random scenarios", (vmed, vlo, vhi), 30.0)):
-        print(f"{name:<58} {m:8.2f}s {l:8.2f}s {h:8.2f}s {goal:6.0f}s  {'ok' if m <= goal else 'OVER GOAL'}")
-    if not a.no_cli:
-        with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            p = subprocess.run([sys.executable, "-m", "safegrasp", "tune", str(ROOT / "designs" / "paper_moving.toml"),
-                                "--controller", a.controller, "-o", str(Path(tmp) / "tuned.toml"), "--json"],
-                               capture_output=True, text=True)
-            cold = time.perf_counter() - t0
-        print(f"{'cold safegrasp tune (fresh process, compiles included)':<58} {cold:8.2f}s"
-              f"{'':20s} exit {p.returncode}")
-    s = r.summary()
-    g = s["gains"]
-    print(f"tuned: k_N = {g['k_N']:.5g}, k_mu = {g['k_mu']:.5g}, v = {g['v']:.5g}; status {s['status']}; "
-          f"objective ratio {s['objective_ratio']:.5f} (model {s['model_objective_ratio']:.5f})")
-    for name in ("validation", "paper_validation"):
-        x = s[name]
-        print(f"  {name:17s} held {x['held_fraction']:.3f} of {x['scenarios']}, worst slip "
-              f"{x['worst_slip'] * 1e3:.4g} mm, worst rotation {x['worst_rotation']:.4g} rad, mean ratio "
-              f"{x['mean_ratio']:.5f}, violations {x['violations']}")
-    print(f"  200-scenario validation: held {v.held_fraction:.3f}, violations {v.violations}")
-    its = sum(st["iterations"] for rec in s["starts"] for st in rec["stages"])
-    print(f"  IPOPT iterations {its} over {len(s['starts'])} starts; grid {s['grid']}")
+    for name in (CASES if a.case == "all" else [a.case]):
+        file, over, kind = CASES[name]
+        d = sg.load_design(ROOT / "designs" / file, over)
+        ours(d.replace({"sim.duration": d.sim.dt * 10}), kind)     # warm-up: compiles the simulator
+        res = {}
+        for who, fn in (("tune", ours), ("baseline", baseline)):
+            runs = [fn(d, kind) for _ in range(max(1, a.repeat))]
+            res[who] = (runs[-1][0], runs[-1][1], [r[2] for r in runs], runs[-1][3])
+            same = all(np.isclose(r[1].mean_ratio, runs[0][1].mean_ratio, rtol=0, atol=0) for r in runs)
+            if not same:
+                print(f"  note: {who} gave different results across runs")
+        print(f"{name} ({kind} law):")
+        for who in ("tune", "baseline"):
+            _line(who, *res[who])
+        t, b = res["tune"], res["baseline"]
+        print(f"  tune/baseline: time {statistics.median(t[2]) / statistics.median(b[2]):.3f}, objective "
+              f"{t[1].mean_ratio / b[1].mean_ratio:.5f}; violations {t[1].violations} vs {b[1].violations}")
 
 
 if __name__ == "__main__":

@@ -5,19 +5,22 @@ simulator, minimum-normal-force lower bounds, controller tuning and reports.
 Conventions (docs/physics.md): SI units, ``y`` up, ``N`` the normal force of
 ONE jaw, ``k_N >= 0`` (the paper prints -0.75).
 
-Quick use::
+Quick use (a shipped design by name, or the path of a TOML file)::
 
     import safegrasp
-    d = safegrasp.load_design("designs/paper_stationary.toml",
-                              overrides={"object.com_offset": 0.002})
+    d = safegrasp.load_design("paper_stationary", overrides={"object.com_offset": 0.002})
     r = safegrasp.simulate(d)
     r.summary()["held"], r.summary()["final_normal_force"]
+    r                       # a one-line repr; in a notebook a summary table
+    r.plot(); r.to_pandas() # the history figure; the history as a DataFrame (safegrasp[pandas])
+
+A recorded grasp: ``safegrasp.identify_log(safegrasp.load_log("grasp.csv"), width=0.2)``.
 
 The subpackages hold one concept each: :mod:`safegrasp.design`,
 :mod:`safegrasp.physics`, :mod:`safegrasp.simulation`,
 :mod:`safegrasp.bounds`, :mod:`safegrasp.linear`, :mod:`safegrasp.tuning`,
-:mod:`safegrasp.studies`, :mod:`safegrasp.report`, :mod:`safegrasp.cli`,
-:mod:`safegrasp.util`.
+:mod:`safegrasp.studies`, :mod:`safegrasp.identify`, :mod:`safegrasp.plotting`,
+:mod:`safegrasp.report`, :mod:`safegrasp.cli`, :mod:`safegrasp.util`.
 """
 from .bounds.static import StaticBounds, static_bounds, worst_case
 from .design import Design, design_from_dict, load_design
@@ -35,6 +38,8 @@ _LAZY = {
     "tune": "tuning.tune", "TuningResult": "tuning.tune",
     "linear_analysis": "linear.force_loop", "LoopAnalysis": "linear.force_loop",
     "build_report": "report.build", "ReportResult": "report.build",
+    "load_log": "identify.logs", "GraspLog": "identify.logs", "identify_log": "identify.identification",
+    "Identification": "identify.identification", "shipped_designs": "design.shipped", "Controller": "export.controller",
 }
 
 __all__ = ["load_design", "design_from_dict", "Design", "simulate", "SimulationResult", "simulate_batch",

@@ -10,8 +10,8 @@ normal force per jaw ``N_k >= 0`` that minimises the ``[bound] objective``
 such that the object never slips -- the relative twist stays exactly zero in
 every step of the simulator's scheme (:mod:`safegrasp.simulation.kernel`) -- for
 every scenario of ``[uncertainty]``, with the actuator's rate limit
-``|N_{k+1} - N_k| <= k*max_speed*dt`` and ``N_0 = actuator.initial_normal_force``
-if given.
+``|N_{k+1} - N_k| <= k*max_speed*dt``, ``N_0 = actuator.initial_normal_force``
+and ``N_k <= actuator.max_force`` if given.
 
 Exact discrete requirement.  The step ``k`` (interval ``(t_{k-1}, t_k]``)
 sticks iff the friction wrench ``F_k = m (g dt + dV_k)/(2 dt)``,
@@ -53,6 +53,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import status as st
+from ..util.display import Display
 from ..design.design import Design
 from ..errors import DesignError, SolverError
 from . import solvers
@@ -84,8 +85,8 @@ def bounded_scenario(design: Design, robust: bool) -> dict:
 # result
 # --------------------------------------------------------------------------
 
-@dataclass
-class TrajectoryBound(st.ResultStatus):
+@dataclass(repr=False)
+class TrajectoryBound(Display, st.ResultStatus):
     """A no-slip trajectory lower bound.
 
     Attributes
@@ -136,6 +137,12 @@ class TrajectoryBound(st.ResultStatus):
     rate: float | None = None
     excluded: list = field(default_factory=list)
     solver_status: str = ""
+    display_fields = ("objective_kind", "objective", "mean_normal_force", "peak_normal_force", "solver")
+
+    def plot(self):
+        """The least ``N(t)`` and the pointwise requirement: a :class:`matplotlib.figure.Figure`."""
+        from ..plotting.results import bound_figure
+        return bound_figure(self)
 
     @property
     def message(self) -> str:
@@ -222,6 +229,12 @@ def no_slip_bound(design: Design, solver: str = "cvxpy", objective: str | None =
         j = first_violation(np.maximum(r, 0.0), R, N0)
         if j is not None:
             raise SolverError(_infeasible_message(design, sc, t[j], r[j], N0, rate), status="infeasible")
+    fmax = design.actuator.max_force
+    if fmax is not None and float(np.max(r)) > fmax:
+        # the least envelope stays below max(N0, max r), so this is the only way the force limit binds
+        j = int(np.argmax(r > fmax))
+        raise SolverError(f"infeasible: at t = {t[j]:.6g} s the no-slip requirement N_req = {r[j]:.6g} N exceeds "
+                          f"actuator.max_force = {fmax:g} N (binding: the force limit)", status="infeasible")
     p = {"mga": info["mga"], "dV": info["dV"], "a0": info["a0"], "r": r, "rate": rate, "N0": N0, "h": h,
          "scenario": sc, "design": design}
     if solver == "cvxpy":

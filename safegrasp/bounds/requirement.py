@@ -165,8 +165,9 @@ def objective_value(N, kind: str) -> float:
     N = np.asarray(N, dtype=float)
     if kind == "peak":
         return float(np.max(N))
-    w = trapezoid_weights(N.size - 1)
-    return float(w @ (N if kind == "mean" else N * N))
+    y = N if kind == "mean" else N * N
+    # the trapezoid rule of trapezoid_weights, summed without BLAS: a threaded dot product spins on a busy machine
+    return float((np.sum(y) - 0.5 * (y[0] + y[-1])) / (y.size - 1))
 
 
 def trapezoid_weights(n):

@@ -49,10 +49,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import status as st
+from ..util.display import Display
 from ..design.design import Design
 from ..errors import DesignError, SolverError
 from ..physics import symbolic
 from ..simulation.simulate import simulate
+from ..util.progress import Progress
 from ..util.refine import solve_verify_tighten
 from . import mpcc
 from .no_slip import OBJECTIVES
@@ -62,8 +64,8 @@ from .static import nominal_scenario
 __all__ = ["GraspOptimum", "optimize_grasp"]
 
 
-@dataclass
-class GraspOptimum(st.ResultStatus):
+@dataclass(repr=False)
+class GraspOptimum(Display, st.ResultStatus):
     """Least normal force with bounded slip.
 
     Attributes
@@ -136,6 +138,12 @@ class GraspOptimum(st.ResultStatus):
     complementarity: float
     stages: list = field(default_factory=list)
     notes: list = field(default_factory=list)
+    display_fields = ("objective_kind", "objective", "mean_normal_force", "peak_normal_force", "taxels")
+
+    def plot(self):
+        """``N(t)`` with the model's slip and rotation against the tolerances: a matplotlib Figure."""
+        from ..plotting.results import optimum_figure
+        return optimum_figure(self)
 
     @property
     def message(self) -> str:
@@ -205,7 +213,7 @@ def _replay(design, t, N):
 
 
 def optimize_grasp(design: Design, slip_tol: float, rot_tol: float, taxels: int = 10, objective: str | None = None,
-                   layout: str = "aligned", max_rounds: int = 3) -> GraspOptimum:
+                   layout: str = "aligned", max_rounds: int = 3, progress: bool | None = None) -> GraspOptimum:
     """Least normal force trajectory that keeps slip and rotation within tolerances.
 
     Parameters
@@ -229,6 +237,9 @@ def optimize_grasp(design: Design, slip_tol: float, rot_tol: float, taxels: int 
         force than the exact line to stick.
     max_rounds : int
         Largest number of tighten-and-solve-again rounds after a replay.
+    progress : bool, optional
+        Show a progress bar, one unit per solve and replay (default: when
+        someone can see it, :func:`safegrasp.util.progress.interactive`).
 
     Returns
     -------
@@ -248,6 +259,7 @@ def optimize_grasp(design: Design, slip_tol: float, rot_tol: float, taxels: int 
     _check_inputs(slip_tol, rot_tol, taxels, kind, layout)
     t, E, bound_obj, notes, prob, Ns = _build(design, slip_tol, rot_tol, int(taxels), kind, layout)
     total_it = [0]
+    bar = Progress(1, f"optimize {design.name}", enabled=progress)
 
     def solve(tols):
         vals, hi = prob.solve_homotopy(*tols)
@@ -257,6 +269,7 @@ def optimize_grasp(design: Design, slip_tol: float, rot_tol: float, taxels: int 
                               f"{hi['status']}, {hi['iterations']} iterations)" + _squeeze_note(design, t, slip_tol,
                               rot_tol), status=hi["status"], iterations=total_it[0])
         N = np.maximum(Ns * vals["Z"][4], 0.0)
+        bar.update(1, note=f"solved to eps {hi['eps']:g} in {hi['iterations']} iterations, replayed")
         return vals["Z"], N, hi, _replay(design, t, N)
 
     def verify(cand):
@@ -266,10 +279,12 @@ def optimize_grasp(design: Design, slip_tol: float, rot_tol: float, taxels: int 
 
     def tighten(tols, cand, over):
         rep = cand[3]
+        bar.total += 1
         return ((_tighten(tols[0], slip_tol, rep["slip"]) if over[0] else tols[0],
                  _tighten(tols[1], rot_tol, rep["rotation"]) if over[1] else tols[1]), None)
 
-    out = solve_verify_tighten(solve, verify, tighten, (float(slip_tol), float(rot_tol)), max_rounds)
+    with bar:
+        out = solve_verify_tighten(solve, verify, tighten, (float(slip_tol), float(rot_tol)), max_rounds)
     (m_slip, m_rot), (Z, N, hi, rep), tightened = out.settings, out.candidate, len(out.rounds)
     res = GraspOptimum(
         t=t, N=N, slip=Z[1] * slip_tol, rotation=Z[3] * rot_tol, objective=objective_value(N, kind),

@@ -9,7 +9,12 @@ variables ``N_k >= 0``, friction ``F_k``, ``M_o,k`` and ``S_k >= |M_o,k|``;
 stick ``2 F_k = m (g + a_k)``, ``M_o,k = c F_k``; the exact limit set as the
 rotated cone ``F_k^2 <= (mu N_k)(mu N_k - 4 S_k/b)``, written
 ``||(2 F_k, 4 S_k/b)|| <= 2 mu N_k - 4 S_k/b``; rate ``|N_{k+1} - N_k| <=
-R dt``; ``N_0 = N0``.
+R dt``; ``N_0 = N0``.  Forces are scaled by the largest requirement (and
+``N0``), so that Clarabel's absolute tolerances mean the same for a 10 N
+and a 10^9 N problem.  Feasibility is decided by the closed form
+(:func:`safegrasp.bounds.requirement.first_violation`), so Clarabel
+reporting a feasible problem infeasible is numerical trouble, and is
+reported as such (status ``numerical_error``), never as infeasibility.
 
 CasADi / IPOPT on :mod:`safegrasp.physics.symbolic` (multiple shooting, ``expand=True``):
 states ``(w, y, om, theta, x)`` at every grid point, jaw speed ``u`` per
@@ -27,9 +32,9 @@ import numpy as np
 from ..errors import SolverError
 from ..physics import symbolic
 from ..util.cache import LRUCache
-from .requirement import trapezoid_weights
+from .requirement import first_violation, trapezoid_weights
 
-__all__ = ["solve_cvxpy", "solve_casadi", "IPOPT_OPTIONS"]
+__all__ = ["solve_cvxpy", "solve_casadi", "force_scale", "IPOPT_OPTIONS"]
 
 _PROBLEMS = LRUCache(8)
 
@@ -59,19 +64,20 @@ def solve_cvxpy(kind, p, max_iter=None):
     n = p["mga"].size - 1
     sc = p["scenario"]
     c, mu, q = sc["object.com_offset"], sc["contact.friction"], 4.0 / p["design"].contact.width
+    Ns = force_scale(p)           # every force in units of Ns: O(1) numbers for any magnitude of the motion
     N = cp.Variable(n + 1, nonneg=True, name="N")
     F = cp.Variable(n + 1, name="F")
     M = cp.Variable(n + 1, name="M_o")
     S = cp.Variable(n + 1, name="S")
     muN = mu * N
     # stick: 2 F_k = m (g + a_k), M_o = c F; the parabola as the rotated cone F^2 <= (mu N)(mu N - 4|M_o|/b)
-    cons = [2 * F == p["mga"], M == c * F, S >= M, S >= -M,
+    cons = [2 * F == p["mga"] / Ns, M == c * F, S >= M, S >= -M,
             cp.SOC(2 * muN - q * S, cp.vstack([2 * F, q * S]), axis=0)]
     if p["rate"] is not None:
-        Rdt = p["rate"] * p["h"]
+        Rdt = p["rate"] * p["h"] / Ns
         cons += [cp.diff(N) <= Rdt, -cp.diff(N) <= Rdt]
     if p["N0"] is not None:
-        cons.append(N[0] == p["N0"])
+        cons.append(N[0] == p["N0"] / Ns)
     w = trapezoid_weights(n)
     if kind == "mean":
         obj = w @ N
@@ -91,10 +97,32 @@ def solve_cvxpy(kind, p, max_iter=None):
     st = prob.status
     it = prob.solver_stats.num_iters if prob.solver_stats is not None else None
     if st != cp.OPTIMAL or N.value is None:
-        what = {"infeasible": "the problem is infeasible", "user_limit": "stopped at its iteration limit",
+        if st in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE, cp.UNBOUNDED, cp.UNBOUNDED_INACCURATE) and _feasible(p):
+            # the closed form says the problem is feasible: this is numerical trouble, not infeasibility
+            raise SolverError(f"cvxpy/Clarabel: numerical trouble: it reports the problem {st}, but it is feasible "
+                              f"(the least envelope exists; peak requirement {Ns:.6g} N); try --solver casadi "
+                              f"({it} iterations)", status="numerical_error", iterations=it)
+        what = {"user_limit": "stopped at its iteration limit",
                 "optimal_inaccurate": "stopped with an inaccurate solution"}.get(st, f"status {st}")
         raise SolverError(f"cvxpy/Clarabel: {what} (status {st}, {it} iterations)", status=st, iterations=it)
-    return np.maximum(np.asarray(N.value, dtype=float), 0.0), int(it or 0), st
+    # the interior-point round-off (~1e-10 of the scale) can leave N a hair below the requirement, where the
+    # exact simulator would slip by ~1e-11 m: lift it onto the requirement (N >= N_req holds exactly)
+    r = np.asarray(p["r"], dtype=float)
+    return np.maximum(Ns * np.asarray(N.value, dtype=float), np.maximum(r, 0.0)), int(it or 0), st
+
+
+def _feasible(p) -> bool:
+    """Whether the problem has a solution, by the closed form (the least envelope exists)."""
+    if p["N0"] is None:
+        return True
+    R = np.inf if p["rate"] is None else p["rate"] * p["h"]
+    return first_violation(np.maximum(np.asarray(p["r"], dtype=float), 0.0), R, p["N0"]) is None
+
+
+def force_scale(p) -> float:
+    """The force unit of the scaled problems (N): the largest requirement or ``N0``, at least 1e-6 N."""
+    r = np.asarray(p["r"], dtype=float)
+    return float(max(np.max(r[np.isfinite(r)], initial=0.0), p["N0"] or 0.0, 1e-6))
 
 
 # --------------------------------------------------------------------------

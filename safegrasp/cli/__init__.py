@@ -18,7 +18,8 @@ import sys
 from .common import main_guard
 
 #: Command modules, in the order ``safegrasp --help`` lists them.
-COMMANDS = ["simulate", "bound", "optimize", "tune", "analyze", "critical", "sweep", "report"]
+COMMANDS = ["simulate", "bound", "optimize", "tune", "analyze", "critical", "sweep", "report", "identify",
+            "designs", "export"]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -33,7 +33,8 @@ def run(args):
     lines = [
         f"{d.name}: stick-mode loop, k_N = {a.k_N:g} m/(N s), sampled every {a.sample_every} step(s) "
         f"(T_s = {a.sample_period:.6g} s, {a.rate:.6g} Hz)",
-        f"  stable              {out['stable']}",
+        f"  stability           {out['stability']} (stable: {out['stable']}; marginal within "
+        f"{out['stability_tolerance']:g} of |z| = 1)",
         f"  plant u -> N_meas   num {['%.6g' % x for x in tf['num']]} / den {['%.6g' % x for x in tf['den']]} (z)",
         f"  closed-loop poles   {poles}  (|z| max {out['pole_radius']:.6g})",
         f"  gain margin         {_f(out['gain_margin'])} (x k_N; {_f(out['gain_margin_db'], '{:.4g}', ' dB')})",
@@ -41,8 +42,10 @@ def run(args):
         f"  modulus margin      {out['modulus_margin']:.4g}",
         f"  bandwidth           {_f(out['bandwidth'], '{:.6g}', ' rad/s')}",
         f"  max stable k_N      {_f(out['max_stable_k_N'], '{:.6g}', ' m/(N s)')}",
-        f"  settled force N*    {out['settled_force']:.6g} N (settles to 2 % in "
-        f"{_f(out['settle_time'], '{:.4g}', ' s')})",
+        ("  settled force N*    - (k_N = 0: no feedback, no equilibrium; N ramps at k*v = "
+         f"{d.contact.stiffness * d.controller.v:.6g} N/s in stick)" if out["settled_force"] is None else
+         f"  settled force N*    {out['settled_force']:.6g} N (settles to 2 % in "
+         f"{_f(out['settle_time'], '{:.4g}', ' s')})"),
         f"  continuous loop     poles {', '.join(f'{p[0]:.6g}{p[1]:+.6g}j' for p in c['poles'])}; phase margin "
         f"{_f(c['phase_margin'], '{:.4g}', ' deg')}; max stable k_N {_f(c['max_stable_k_N'])}",
         "  stable rates        " + ("none" if rt["min_stable_rate"] is None else

@@ -1,7 +1,9 @@
 """``safegrasp bound DESIGN [--set K=V ...] [--json] [--trajectory [--solver S] [-o DIR]]``.
 
-Static least normal forces; with ``--trajectory`` also the no-slip
-trajectory lower bound of :func:`safegrasp.bounds.no_slip.no_slip_bound` (a
+Static least normal forces, with whether the actuator can meet them
+(``feasible``, ``binding``: the initial force at ``t = 0``, the force limit,
+the speed limit in time); with ``--trajectory`` also the no-slip trajectory
+lower bound of :func:`safegrasp.bounds.no_slip.no_slip_bound` (a
 ``trajectory`` object in the JSON; ``-o DIR`` writes ``normal_force.csv``
 with columns ``t,N``).
 """
@@ -9,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import add_design_args, design_from_args, emit
+from .common import add_design_args, add_output_args, design_from_args, emit, output_directory
 
 
 def add_parser(sub):
@@ -29,12 +31,12 @@ def add_parser(sub):
                    help="bound the design's own object only (default: the worst case of [uncertainty])")
     p.add_argument("--exclude-impulses", action="store_true",
                    help="for an ideal velocity step, bound the force at every other instant instead of failing")
-    p.add_argument("-o", "--output", metavar="DIR", help="write normal_force.csv (columns t,N) here")
+    add_output_args(p, "with --trajectory: write normal_force.csv (columns t,N) here")
     p.set_defaults(func=run)
     return p
 
 
-def _trajectory(args, d):
+def _trajectory(args, d, out_dir):
     from ..bounds.no_slip import no_slip_bound
     solvers = ["cvxpy", "casadi"] if args.solver == "both" else [args.solver]
     kw = dict(objective=args.objective, robust=not args.nominal,
@@ -48,15 +50,20 @@ def _trajectory(args, d):
         out["solve_time"] = res[0].solve_time + res[1].solve_time
         out["agreement"] = abs(a - b) / max(abs(a), abs(b), 1e-300)
         out["solvers"] = {r.solver: r.summary() for r in res}
-    if args.output:
+    if out_dir is not None:
         from ..util.io import write_csv
-        path = write_csv(Path(args.output) / "normal_force.csv", {"t": tb.t, "N": tb.N})
-        out["output"] = str(path)
+        with out_dir.staged() as tmp:
+            write_csv(tmp / "normal_force.csv", {"t": tb.t, "N": tb.N})
+        out["output"] = str(Path(args.output) / "normal_force.csv")
     return out
 
 
 def run(args):
     from ..bounds.static import static_bounds
+    if args.output and not args.trajectory:
+        from ..errors import DesignError
+        raise DesignError(f"-o {args.output}: writes the trajectory bound; add --trajectory")
+    out_dir = output_directory(args, "bound")     # refused now, before any work
     d = design_from_args(args)
     sb = static_bounds(d)
     out = sb.summary()
@@ -75,8 +82,11 @@ def run(args):
     ]
     if out["note"]:
         lines.append(f"  note                 {out['note']}")
+    lines.append("  feasible             " + ("yes" if out["feasible"] else f"NO: {out['binding']}")
+                 + "".join(f"; {c['what']} {c['available']:.6g} N >= {c['required']:.6g} N"
+                           for c in out["checks"] if c["ok"]))
     if args.trajectory:
-        tr = _trajectory(args, d)
+        tr = _trajectory(args, d, out_dir)
         out["trajectory"] = tr
         scope = "nominal object" if args.nominal else "worst case of [uncertainty]"
         lines += [
@@ -91,8 +101,5 @@ def run(args):
             lines.append("    excluded impulses  at t = " + ", ".join(f"{x:g} s" for x in tr["excluded_impulses"]))
         if "output" in tr:
             lines.append(f"    wrote              {tr['output']}")
-    elif args.output:
-        from ..errors import DesignError
-        raise DesignError(f"-o {args.output}: writes the trajectory bound; add --trajectory")
     emit(args, out, lines)
     return 0

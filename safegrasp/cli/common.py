@@ -1,4 +1,11 @@
-"""Shared pieces of the CLI: design arguments, output, error handling."""
+"""Shared pieces of the CLI: design arguments, output directories, output, error handling.
+
+Every command that writes files takes ``-o DIR`` (a directory, created if
+missing) and ``--force``: see :func:`add_output_args` and
+:class:`safegrasp.util.outdir.OutputDirectory` (a command writes only into a
+new or empty directory or one it wrote itself, replaces only its own files,
+and never deletes or renames anything it did not create).
+"""
 from __future__ import annotations
 
 import json
@@ -7,8 +14,14 @@ import sys
 from ..design.design import load_design, parse_set
 from ..errors import DesignError, SimulationError, SolverError
 from ..util.io import jsonable
+from ..util.outdir import OutputDirectory
 
-__all__ = ["add_design_args", "design_from_args", "emit", "jsonable", "main_guard"]
+__all__ = ["add_design_args", "add_output_args", "output_directory", "design_from_args", "emit", "jsonable",
+           "main_guard", "FORCE_HELP"]
+
+#: What ``--force`` does, the same for every command.
+FORCE_HELP = ("also write into a directory that holds files safegrasp did not write: files with the names of "
+              "the outputs are replaced, nothing else is deleted or renamed")
 
 
 def add_design_args(p, multiple: bool = False):
@@ -21,6 +34,24 @@ def add_design_args(p, multiple: bool = False):
                    help="override a design key, e.g. --set object.com_offset=0.002 (repeatable; "
                         "the value is read as TOML when it is one, else as a string)")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+
+
+def add_output_args(p, what: str, required: bool = False, metavar: str = "DIR"):
+    """``-o/--output DIR`` (``what``: the files written there) and ``--force``."""
+    p.add_argument("-o", "--output", metavar=metavar, required=required,
+                   help=f"{what} (a directory, created if missing; it must be new, empty or written by safegrasp)")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
+
+
+def output_directory(args, command: str) -> OutputDirectory | None:
+    """The command's ``-o DIR``, checked now, before any work (None without ``-o``).
+
+    Raises :class:`DesignError` (exit 2, one line) for a file, a directory
+    holding other things (without ``--force``) or one that cannot be written.
+    """
+    if not getattr(args, "output", None):
+        return None
+    return OutputDirectory(args.output, command, force=getattr(args, "force", False), option="-o")
 
 
 def overrides_from_args(args) -> dict:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import add_design_args, design_from_args, emit
+from .common import add_design_args, add_output_args, design_from_args, emit, output_directory
 
 
 def add_parser(sub):
@@ -25,7 +25,7 @@ def add_parser(sub):
     p.add_argument("--taxels", type=int, default=10, metavar="K", help="taxels on the sensor line (default 10)")
     p.add_argument("--objective", choices=("mean", "peak", "squared"), default=None,
                    help="override [bound] objective")
-    p.add_argument("-o", "--output", metavar="DIR", help="write normal_force.csv (columns t,N) here")
+    add_output_args(p, "write normal_force.csv (columns t,N) here")
     p.set_defaults(func=run)
     return p
 
@@ -33,6 +33,7 @@ def add_parser(sub):
 def run(args):
     from ..errors import DesignError
     from ..bounds.slip_allowed import optimize_grasp
+    out_dir = output_directory(args, "optimize")     # refused now, before any work
     d = design_from_args(args)
     slip_tol = d.tuning.slip_tol if args.slip_tol is None else args.slip_tol
     rot_tol = d.tuning.rot_tol if args.rot_tol is None else args.rot_tol
@@ -40,9 +41,11 @@ def run(args):
         raise DesignError(f"--taxels {args.taxels}: must be an integer >= 2")
     r = optimize_grasp(d, slip_tol, rot_tol, taxels=args.taxels, objective=args.objective)
     out = r.summary()
-    if args.output:
+    if out_dir is not None:
         from ..util.io import write_csv
-        out["output"] = str(write_csv(Path(args.output) / "normal_force.csv", {"t": r.t, "N": r.N}))
+        with out_dir.staged() as tmp:
+            write_csv(tmp / "normal_force.csv", {"t": r.t, "N": r.N})
+        out["output"] = str(Path(args.output) / "normal_force.csv")
     rp = out["replay"]
     unit = " N^2" if out["objective_kind"] == "squared" else " N"
     lines = [

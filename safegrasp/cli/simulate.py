@@ -1,6 +1,7 @@
-"""``safegrasp simulate DESIGN [--set K=V ...] [--json] [-o DIR]``."""
+"""``safegrasp simulate DESIGN [--set K=V ...] [--json] [-o DIR] [--plot FILE.png|svg]``."""
 from __future__ import annotations
 
+from ..errors import DesignError
 from .common import add_design_args, design_from_args, emit
 
 
@@ -9,16 +10,22 @@ def add_parser(sub):
                        description="Simulate a design's closed loop through all five friction modes.")
     add_design_args(p)
     p.add_argument("-o", "--output", metavar="DIR", help="also write history.csv and summary.json here")
+    p.add_argument("--plot", metavar="FILE", help="also draw the history figure to FILE (.png or .svg)")
     p.set_defaults(func=run)
 
 
 def run(args):
     from ..simulation.simulate import simulate
     d = design_from_args(args)
+    if args.plot and not args.plot.lower().endswith((".png", ".svg")):
+        raise DesignError(f"--plot = {args.plot}: must be a file name ending in .png or .svg")
     r = simulate(d)
     s = r.summary()
     if args.output:
         r.write(args.output)
+    if args.plot:
+        from ..plotting.results import save_figure
+        save_figure(r.plot(), args.plot)
     mt = ", ".join(f"{k} {v * 1e3:.3g} ms" for k, v in s["mode_time"].items() if v > 0)
     lines = [
         f"{d.name}: {r.message}",
@@ -36,5 +43,7 @@ def run(args):
         lines.append(f"  stopped             {s['stopped']}")
     if args.output:
         lines.append(f"  wrote               {args.output}/history.csv, {args.output}/summary.json")
+    if args.plot:
+        lines.append(f"  plotted             {args.plot}")
     emit(args, s, lines)
     return 0

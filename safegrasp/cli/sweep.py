@@ -1,15 +1,19 @@
 """``safegrasp sweep DESIGN (--samples N [--seed S] | --grid KEY=LO:HI:N ...) [--workers W]
-[--scheduler ADDRESS] [-o DIR] [--json]``."""
+[--scheduler ADDRESS] [--interval wilson|clopper-pearson] [-o DIR [--force]] [--json]``."""
 from __future__ import annotations
 
-from .common import add_design_args, design_from_args, emit
+from .common import FORCE_HELP, add_design_args, design_from_args, emit
+
+_INTERVAL_NAME = {"wilson": "Wilson", "clopper-pearson": "Clopper-Pearson"}
 
 
 def add_parser(sub):
     p = sub.add_parser("sweep", help="Monte Carlo or grid sweep of exact simulations",
                        description="Run many exact simulations (Monte Carlo over [uncertainty] or a grid over "
                                    "any numeric keys), chunked and resumable, and summarise the held fraction "
-                                   "(Wilson 95 %% interval) and quantiles of slip, rotation and peak force.")
+                                   "(with a 95 % Wilson or Clopper-Pearson interval) and quantiles of slip, "
+                                   "rotation and peak force. A sweep keeps one summary row per scenario (no "
+                                   "histories); one that will not fit in memory is refused before it starts.")
     add_design_args(p)
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--samples", type=int, metavar="N", help="Monte Carlo: N uniform samples of [uncertainty]")
@@ -21,8 +25,13 @@ def add_parser(sub):
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="run the chunks on an existing dask.distributed scheduler, e.g. tcp://host:8786 "
                         "(needs safegrasp[cluster])")
+    p.add_argument("--interval", choices=("wilson", "clopper-pearson"), default="wilson",
+                   help="95 %% interval of the held and crushed fractions: wilson (score interval, default) or "
+                        "clopper-pearson (exact, conservative)")
     p.add_argument("-o", "--output", metavar="DIR", default=None,
-                   help="write manifest, chunks, results table and summary.json here; rerun to resume")
+                   help="write manifest.json, chunks/, the results table and summary.json here (a directory, "
+                        "created if missing; new, empty or an earlier sweep's); rerun to resume")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.add_argument("--chunk-size", type=int, default=None, metavar="C",
                    help="scenarios per chunk (default 250)")
     p.add_argument("--format", choices=("auto", "parquet", "csv"), default="auto",
@@ -32,11 +41,15 @@ def add_parser(sub):
 
 
 def run(args):
-    from ..studies.sweep import sweep, DEFAULT_CHUNK
+    from ..studies.sweep import check_directory, sweep, DEFAULT_CHUNK
+    if args.output:
+        check_directory(args.output, args.force, option="-o")     # refused now, before any work
     d = design_from_args(args)
     r = sweep(d, samples=args.samples, seed=args.seed, grid=args.grid,
               chunk_size=args.chunk_size if args.chunk_size is not None else DEFAULT_CHUNK,
-              workers=args.workers, scheduler=args.scheduler, directory=args.output, fmt=args.format)
+              workers=args.workers, scheduler=args.scheduler, directory=args.output, fmt=args.format,
+              interval=args.interval, force=args.force)
+    iv = _INTERVAL_NAME[r.interval]
     out = r.summary()
     q = r.quantiles
     lv = q["levels"]
@@ -51,9 +64,9 @@ def run(args):
     lines = [
         f"{d.name}: {what} over {', '.join(r.keys)}",
         f"  held               {out['held']}/{r.samples} = {r.held_fraction:.4f} "
-        f"(Wilson 95 % [{lo:.4f}, {hi:.4f}])",
+        f"({iv} 95 % [{lo:.4f}, {hi:.4f}])",
     ] + ([f"  crushed            {out['crushed']}/{r.samples} = {r.crushed_fraction:.4f} "
-          f"(Wilson 95 % [{r.crushed_interval[0]:.4f}, {r.crushed_interval[1]:.4f}]; "
+          f"({iv} 95 % [{r.crushed_interval[0]:.4f}, {r.crushed_interval[1]:.4f}]; "
           f"object.max_normal_force = {d.object.max_normal_force:g} N)"]
          if d.object.max_normal_force is not None else []) + [
         f"  quantiles at       {', '.join(f'{x:g}' for x in lv)}",

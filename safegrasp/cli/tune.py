@@ -1,10 +1,16 @@
 """``safegrasp tune DESIGN [--controller force|limit_surface] [--scenarios N] [--seed S] [--rate HZ]
-[-o TUNED.toml] [--json]``: robust gains, validated in the exact simulator."""
+[-o DIR] [--force] [--json]``: robust gains, validated in the exact simulator.
+
+``-o DIR`` (a directory, as for every command; default ``<name>_tuned`` in
+the current directory) receives ``DIR/<name>_tuned.toml`` (the tuned design,
+with a header saying how it was tuned) and ``DIR/summary.json`` (what
+``--json`` prints).  The directory is checked before the tuning starts.
+"""
 from __future__ import annotations
 
 from pathlib import Path
 
-from .common import add_design_args, design_from_args, emit
+from .common import FORCE_HELP, add_design_args, design_from_args, emit
 
 
 def add_parser(sub):
@@ -25,8 +31,11 @@ def add_parser(sub):
                    help="controller rate to tune for (Hz; 0: every simulation step; default controller.rate)")
     p.add_argument("--validation", type=int, default=200, metavar="N",
                    help="random validation scenarios in the exact simulator (at least 200; default 200)")
-    p.add_argument("-o", "--output", metavar="TUNED.toml", default=None,
-                   help="tuned design file (default: <design>_tuned.toml in the current directory)")
+    p.add_argument("-o", "--output", metavar="DIR", default=None,
+                   help="directory for DIR/<name>_tuned.toml (the tuned design) and DIR/summary.json (default: "
+                        "<name>_tuned in the current directory; created if missing; it must be new, empty or "
+                        "written by safegrasp)")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.set_defaults(func=run)
     return p
 
@@ -66,12 +75,24 @@ def _header(r, source: str) -> str:
     ])
 
 
+def _output(args, d):
+    """The checked output directory (before any work): ``-o DIR`` or ``<name>_tuned``."""
+    from ..errors import DesignError
+    from ..util.outdir import OutputDirectory
+    out = Path(args.output) if args.output else Path(f"{d.name}_tuned")
+    if out.suffix.lower() == ".toml" and not out.is_dir():
+        raise DesignError(f"-o {out}: tune -o takes a directory, as every command does (it writes "
+                          f"DIR/{d.name}_tuned.toml and DIR/summary.json); give a directory, e.g. -o {out.with_suffix('')}")
+    return OutputDirectory(out, "tune", force=args.force, option="-o")
+
+
 def run(args):
+    d = design_from_args(args)
+    out_dir = _output(args, d)       # refused now, not after the tuning
     from ..errors import SolverError
-    from ..util.io import atomic_write_text
+    from ..util.io import atomic_write_json, atomic_write_text, jsonable
     from ..util.progress import Progress
     from ..tuning.tune import tune, expected_steps
-    d = design_from_args(args)
     n_starts = 3
     try:
         with Progress(expected_steps(n_starts), f"tune {d.name}") as prog:
@@ -84,10 +105,12 @@ def run(args):
         raise SolverError(f"{e}; no design written", status=e.status, iterations=e.iterations,
                           result=e.result) from e
     s = r.summary()
-    out = Path(args.output) if args.output else Path(f"{d.name}_tuned.toml")
-    source = d.source or d.name
-    atomic_write_text(out, r.design.to_toml(_header(r, source)))
+    out = out_dir.path / f"{d.name}_tuned.toml"
     s["output"] = str(out)
+    s["summary_file"] = str(out_dir.path / "summary.json")
+    with out_dir.staged() as tmp:
+        atomic_write_text(tmp / out.name, r.design.to_toml(_header(r, d.source or d.name)))
+        atomic_write_json(tmp / "summary.json", jsonable(s))
     g, v, pv = r.gains, s["validation"], s["paper_validation"]
     st = s["stability"]
     lines = [
@@ -111,6 +134,6 @@ def run(args):
     if r.rounds:
         lines.append(f"  tightening rounds   {len(r.rounds)} (validation broke a constraint; the model's "
                      "tolerances were tightened and the worst scenarios added)")
-    lines += [f"  solve time          {s['solve_time']:.1f} s", f"  wrote               {out}"]
+    lines += [f"  solve time          {s['solve_time']:.1f} s", f"  wrote               {out}, {s['summary_file']}"]
     emit(args, s, lines)
     return 0

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..errors import DesignError
+from ..util.display import Display
 from .schema import (SCHEMA, REQUIRED_BY_CONTROLLER, REQUIRED_BY_MOTION, coerce as _coerce, design_error,
                      format_value, split_key)
 
@@ -63,11 +64,14 @@ class ControllerSpec:
     v: float | None
     normal_force: float | None
     rate: float
+    horizon: float | None
+    probe: float
 
 
 @dataclass(frozen=True)
 class EstimatorSpec:
     kind: str
+    com: str
 
 
 @dataclass(frozen=True)
@@ -147,8 +151,8 @@ _SPECS = {"object": ObjectSpec, "contact": ContactSpec, "motion": MotionSpec, "c
           "sensor": SensorSpec, "bound": BoundSpec, "tuning": TuningSpec}
 
 
-@dataclass(frozen=True)
-class Design:
+@dataclass(frozen=True, repr=False)
+class Design(Display):
     """A validated grasp design.
 
     Attributes
@@ -177,6 +181,11 @@ class Design:
     sensor: SensorSpec = field(init=False, repr=False, compare=False)
     bound: BoundSpec = field(init=False, repr=False, compare=False)
     tuning: TuningSpec = field(init=False, repr=False, compare=False)
+    display_fields = ("name", "controller.kind", "motion.kind", "source")
+
+    def display_summary(self) -> dict:
+        """What the repr and the notebook table show: name, source and the given keys."""
+        return {"name": self.name, "source": self.source, **self.given}
 
     def __post_init__(self):
         for sec, cls in _SPECS.items():
@@ -284,6 +293,10 @@ def _cross_check(v: dict) -> None:
                                f"the sample period 1/rate must be a whole multiple of sim.dt = {v['sim.dt']:g} s "
                                f"(1/(rate*dt) = {ratio:.6g}); 0 means every step")
     _check_sensor(v)
+    horizon = v.get("controller.horizon")
+    if ck == "preview" and horizon > v["sim.duration"]:
+        raise design_error("controller.horizon", horizon, f"must be <= sim.duration = {v['sim.duration']:g} s "
+                                                          "(a look-ahead longer than the run)")
     cr = v.get("uncertainty.com_offset")
     if cr is not None and not (abs(cr[0]) < b / 2 and abs(cr[1]) < b / 2):
         raise design_error("uncertainty.com_offset", cr, f"both ends must satisfy |c| < width/2 = {b / 2:g} m")
@@ -382,7 +395,8 @@ def load_design(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
     Parameters
     ----------
     path : str or Path
-        TOML design file.
+        TOML design file, or the name of a shipped design (``"paper_stationary"``;
+        :func:`safegrasp.design.shipped.shipped_designs`); an existing path wins.
     overrides : mapping, optional
         ``{"section.key": value}`` applied on top of the file, e.g.
         ``{"object.com_offset": 0.002}``.
@@ -397,9 +411,16 @@ def load_design(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
         Missing or malformed file, unknown key, wrong type or a value out of
         range; the message names the key, the value and what is allowed.
     """
-    p = Path(path)
+    from .shipped import resolve_design, shipped_designs
+    p = resolve_design(path)
+    if p.is_dir():
+        raise DesignError(f"design = {format_value(str(path))}: is a directory; give the path of a .toml design file")
+    if p.exists() and not p.is_file():
+        raise DesignError(f"design = {format_value(str(path))}: not a regular file; give the path of a .toml design")
     if not p.is_file():
-        raise DesignError(f"design = {format_value(str(path))}: no such file; give the path of a .toml design")
+        names = ", ".join(shipped_designs()) or "none installed"
+        raise DesignError(f"design = {format_value(str(path))}: no such file; give the path of a .toml design or "
+                          f"the name of a shipped one ({names})")
     try:
         doc = tomllib.loads(p.read_text(encoding="utf-8"))
     except UnicodeDecodeError:

@@ -99,17 +99,24 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "controller": {
         "kind": Field("choice", "", "grip controller", required=True,
-                      choices=("force", "limit_surface", "constant")),
+                      choices=("force", "limit_surface", "constant", "preview")),
         "k_N": Field("number", "m/(N s)", "force feedback gain of eq 16 (>= 0, see the sign note)", check=_kN_check),
         "k_mu": Field("number", "-", "safety factor on the friction-based force demand", check=_ge0),
         "v": Field("number", "m/s", "constant closing speed of eq 16", check=_gt0),
         "normal_force": Field("number", "N", "normal force per jaw held from t = 0 (constant)", check=_ge0),
         "rate": Field("number", "Hz", "controller sampling rate, zero-order hold (0: every sim step)",
                       default=0.0, check=_ge0),
+        "horizon": Field("number", "s", "look-ahead of the preview law over the planned motion (preview)",
+                         check=_gt0),
+        "probe": Field("number", "N/s", "rate at which the preview law lowers its grip at rest to find the friction "
+                       "(preview; 0: no probe)", default=0.0, check=_ge0),
     },
     "estimator": {
         "kind": Field("choice", "", "friction-coefficient estimate used by the controller", default="known",
                       choices=("known", "max_ratio", "limit_surface")),
+        "com": Field("choice", "", "CoM-offset estimate of the preview law: the worst case of [uncertainty], or "
+                     "narrowed online from the measured moment in stick (M_o = c*F)", default="worst_case",
+                     choices=("worst_case", "moment")),
     },
     "uncertainty": {
         "com_offset": Field("range", "m", "range of the CoM offset c"),
@@ -181,6 +188,7 @@ REQUIRED_BY_CONTROLLER = {
     "force": ("k_N", "k_mu", "v"),
     "limit_surface": ("k_N", "k_mu", "v"),
     "constant": ("normal_force",),
+    "preview": ("k_N", "k_mu", "v", "horizon"),
 }
 #: Keys a ``[motion]`` of each kind must give.
 REQUIRED_BY_MOTION = {

@@ -50,8 +50,8 @@ from .. import status as st
 from ..design.design import Design
 from ..physics.closed_form import settled_force
 from ..util.io import finite_or_none
-from .margins import (bandwidth, freq_grid, freqresp, is_stable, margins, max_stable_gain, modulus_margin,
-                      tf_coeffs)
+from .margins import (STABILITY_TOL, bandwidth, freq_grid, freqresp, is_stable, margins, max_stable_gain,
+                      modulus_margin, stability, tf_coeffs)
 from .plant import closed_loop_rows, continuous_plant, loop_parameters, sample_every, sampled_plant, zoh_with_delay
 
 __all__ = ["LoopAnalysis", "linear_analysis", "sampled_plant", "continuous_plant", "max_stable_gain",
@@ -110,7 +110,13 @@ class LoopAnalysis(st.ResultStatus):
     poles : ndarray of complex
         Closed-loop poles (z-plane).
     stable : bool
-        All poles strictly inside the unit circle at the design's gains and rate.
+        All poles inside the unit circle by more than :data:`STABILITY_TOL`
+        at the design's gains and rate (``stability == "stable"``).
+    stability : str
+        ``"stable"``, ``"marginal"`` (the largest pole radius is within
+        :data:`STABILITY_TOL` of 1: e.g. ``k_N = 0``, no feedback, leaves the
+        plant's integrator and ``N`` ramps at ``k*v``; a tiny ``k_N`` decays
+        over more periods than any run) or ``"unstable"``.
     gain_margin : float
         Factor by which ``k_N`` may grow before instability (``inf``: never).
     phase_margin : float or None
@@ -122,7 +128,7 @@ class LoopAnalysis(st.ResultStatus):
     max_stable_k_N : float
         Largest stable ``k_N`` at this rate (m/(N s)); ``inf`` if none.
     settled_force : float
-        ``N*`` with ``mu_hat = mu`` (N).
+        ``N*`` with ``mu_hat = mu`` (N); ``inf`` for ``k_N = 0`` (no equilibrium).
     t, N : ndarray
         Step response of ``N`` on the simulator's rows ``t_i = i*dt`` from
         ``actuator.initial_normal_force`` (or 0) to ``N*``.
@@ -141,6 +147,7 @@ class LoopAnalysis(st.ResultStatus):
     closed_loop: object
     poles: np.ndarray
     stable: bool
+    stability: str
     gain_margin: float
     phase_margin: float | None
     modulus_margin: float
@@ -156,10 +163,14 @@ class LoopAnalysis(st.ResultStatus):
 
     @property
     def message(self) -> str:
-        """One line: stable or not, pole radius, margins, the largest stable ``k_N``."""
+        """One line: stable, marginal or unstable, pole radius, margins, the largest stable ``k_N``."""
         r = float(np.max(np.abs(self.poles))) if self.poles.size else 0.0
         gm = "inf" if not math.isfinite(self.gain_margin) else f"{self.gain_margin:.4g}"
-        return (f"{'stable' if self.stable else 'unstable'} at {self.rate:.6g} Hz: pole radius {r:.6g}, gain margin "
+        why = ""
+        if self.stability == "marginal":
+            why = (" (k_N = 0: no feedback, N ramps at k*v)" if self.k_N == 0 else
+                   f" (a pole within {STABILITY_TOL:g} of the unit circle)")
+        return (f"{self.stability}{why} at {self.rate:.6g} Hz: pole radius {r:.6g}, gain margin "
                 f"{gm}, modulus margin {self.modulus_margin:.3g}, largest stable k_N {self.max_stable_k_N:.6g} m/(N s)")
 
     @property
@@ -169,6 +180,8 @@ class LoopAnalysis(st.ResultStatus):
 
     def settle_time(self, tol: float = 0.02) -> float | None:
         """Time after which the step response stays within ``tol*|N* - N0|`` of ``N*`` (s)."""
+        if not (self.stable and math.isfinite(self.settled_force)):
+            return None
         span = max(abs(self.settled_force - (self.design.actuator.initial_normal_force or 0.0)), 1e-300)
         out = np.flatnonzero(np.abs(self.N - self.settled_force) > tol * span)
         if out.size == 0:
@@ -187,6 +200,8 @@ class LoopAnalysis(st.ResultStatus):
         return {
             "status": self.status, "message": self.message,
             "stable": bool(self.stable),
+            "stability": self.stability,
+            "stability_tolerance": STABILITY_TOL,
             "k_N": float(self.k_N),
             "rate": float(self.rate),
             "controller_rate": float(self.design.controller.rate),
@@ -206,9 +221,9 @@ class LoopAnalysis(st.ResultStatus):
             "transfer_function": {"num": [float(x) for x in num], "den": [float(x) for x in den],
                                   "dt": float(Ts), "input": "closing speed command u (m/s)",
                                   "output": "measured normal force N (N)"},
-            "settled_force": float(self.settled_force),
+            "settled_force": finite_or_none(float(self.settled_force)),
             "settle_time": self.settle_time(),
-            "step_response": {"t": [float(self.t[i]) for i in step], "N": [float(self.N[i]) for i in step]},
+            "step_response": {"t": [float(self.t[i]) for i in step], "N": [finite_or_none(self.N[i]) for i in step]},
             "continuous": self.continuous,
             "rates": self.rates,
         }
@@ -223,13 +238,17 @@ def _demand_force(design: Design, k_N: float) -> float:
 
 
 def _step_response(design: Design, k_N: float, N_star: float):
-    """``N`` on the rows ``i = 1..n`` from the lifted closed loop (python-control ``forced_response``)."""
+    """``N`` on the rows ``i = 1..n`` from the lifted closed loop (python-control ``forced_response``).
+
+    The input ``k_N*N* = k_N*D + v`` is ``v`` for ``k_N = 0`` (no feedback: ``N`` ramps at ``k*v``).
+    """
     sys, z0 = closed_loop_rows(design, k_N)
     M = sys.noutputs
     n_rows = design.sim.n_steps
     n_s = -(-n_rows // M)
-    resp = ct.forced_response(sys, timepts=np.arange(n_s) * sys.dt, inputs=np.full(n_s, k_N * N_star),
-                              initial_state=z0)
+    u = k_N * N_star if k_N > 0 else design.controller.v
+    with np.errstate(over="ignore", invalid="ignore"):    # an unstable loop grows without bound: inf, not noise
+        resp = ct.forced_response(sys, timepts=np.arange(n_s) * sys.dt, inputs=np.full(n_s, u), initial_state=z0)
     y = np.asarray(resp.outputs).reshape(M, n_s).T.ravel()[:n_rows]
     return np.arange(1, n_rows + 1) * design.sim.dt, y
 
@@ -244,8 +263,10 @@ def _continuous_figures(design: Design, k_N: float) -> dict:
     gm, pm, sm, wgc, Kmax = margins(G, k_N)
     w = freq_grid(G, k_N)
     poles = ct.poles(T)
-    return {"poles": [[float(p.real), float(p.imag)] for p in poles],
-            "stable": bool(np.all(poles.real < 0)), "max_stable_k_N": finite_or_none(Kmax), "gain_margin": finite_or_none(gm),
+    scale = max(1.0, float(np.max(np.abs(ct.poles(G)))) if np.size(ct.poles(G)) else 1.0)
+    stab = stability(float(np.max(poles.real)) if poles.size else -1.0, False, scale)
+    return {"poles": [[float(p.real), float(p.imag)] for p in poles], "stable": stab == "stable",
+            "stability": stab, "max_stable_k_N": finite_or_none(Kmax), "gain_margin": finite_or_none(gm),
             "phase_margin": pm, "modulus_margin": float(sm), "crossover": wgc, "bandwidth": bandwidth(T, w),
             "delay": float(delay), "delay_model": "Pade (8, 8)" if delay > 0 else None}
 
@@ -279,13 +300,15 @@ def linear_analysis(design: Design, k_N: float | None = None, rate: float | None
     L = ct.tf(kN * G)
     T = ct.feedback(kN * G, 1)
     poles = np.asarray(ct.poles(T), dtype=complex)
-    stable = bool(poles.size == 0 or np.max(np.abs(poles)) < 1.0 - 1e-12)
+    stab = stability(float(np.max(np.abs(poles))) if poles.size else 0.0, True)
+    stable = stab == "stable"
     gm, pm, sm, wgc, Kmax = margins(G, kN)
     bw = bandwidth(T, freq_grid(G)) if stable else None
     Nstar = _demand_force(design, kN)
     t, N = _step_response(design, kN, Nstar)
     return LoopAnalysis(design=design, k_N=kN, sample_period=G.dt, sample_every=sample_every(design), plant=G,
-                        loop=L, closed_loop=T, poles=poles, stable=stable, gain_margin=gm, phase_margin=pm,
+                        loop=L, closed_loop=T, poles=poles, stable=stable, stability=stab, gain_margin=gm,
+                        phase_margin=pm,
                         modulus_margin=sm, crossover=wgc, bandwidth=bw, max_stable_k_N=Kmax,
                         settled_force=Nstar, t=t, N=N, continuous=_continuous_figures(design, kN),
                         rates=rate_stability(design, kN, margin=design.tuning.stability_margin) if rates else {})

@@ -12,6 +12,12 @@ continuous plants given as ``control.StateSpace``.
 * :func:`margins`: gain margin (factor), phase margin (deg), modulus margin,
   gain crossover (rad/s).
 * :func:`bandwidth`: -3 dB frequency of a closed loop (rad/s).
+* :func:`stability`: ``"stable"``, ``"marginal"`` or ``"unstable"`` from the
+  closed loop's pole radius (sampled) or spectral abscissa (continuous),
+  with the tolerance :data:`STABILITY_TOL`: a pole within it of the unit
+  circle (the imaginary axis) is marginal -- e.g. ``k_N = 0``, no feedback,
+  leaves the plant's integrator, and ``k_N = 1e-12`` a pole at
+  ``1 - 1e-13`` whose time constant (1e13 periods) no finite run shows.
 """
 from __future__ import annotations
 
@@ -25,7 +31,11 @@ from scipy.optimize import brentq, minimize_scalar
 from ..util.io import finite_or_none
 
 __all__ = ["max_stable_gain", "modulus_margin", "margins", "bandwidth", "freq_grid", "freqresp", "is_stable",
-           "tf_coeffs"]
+           "tf_coeffs", "stability", "STABILITY_TOL"]
+
+#: Poles within this distance of the stability boundary (|z| = 1, or Re s = 0 relative to the
+#: plant's scale) are marginal: neither decaying nor growing at any rate a finite run can show.
+STABILITY_TOL = 1e-9
 
 
 def tf_coeffs(G):
@@ -45,10 +55,18 @@ def _closed_loop_matrix(G, gain):
     return A - gain * B @ C
 
 
+def stability(radius_or_abscissa: float, discrete: bool, scale: float = 1.0) -> str:
+    """``"stable"``, ``"marginal"`` or ``"unstable"``: the largest pole radius (sampled) or real part
+    (continuous, compared with ``STABILITY_TOL*scale``) against the boundary, within :data:`STABILITY_TOL`."""
+    x = radius_or_abscissa - 1.0 if discrete else radius_or_abscissa / max(scale, 1e-300)
+    return "stable" if x < -STABILITY_TOL else ("unstable" if x > STABILITY_TOL else "marginal")
+
+
 def is_stable(G, gain):
+    """Whether ``u = -gain*y`` makes ``G``'s closed loop (asymptotically) stable, beyond :data:`STABILITY_TOL`."""
     disc = G.isdtime(strict=True)
     s = _spectral_abscissa(_closed_loop_matrix(G, gain), disc)
-    return s < 1.0 - 1e-12 if disc else s < -1e-12
+    return s < 1.0 - STABILITY_TOL if disc else s < -STABILITY_TOL
 
 
 def max_stable_gain(G) -> float:

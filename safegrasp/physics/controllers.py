@@ -12,6 +12,11 @@ the jaws are springs, ``N = k*max(x, 0)`` per jaw.
     slip as excess force.
 ``constant``
     the jaws hold ``normal_force`` from ``t = 0``.
+``preview``
+    knows the planned jaw motion: ``x' = v + E'/k + k_N*(E - N)`` with ``E(t)``
+    the rate-limited envelope of the motion's requirement over the horizon,
+    from the online estimates of the object (:mod:`safegrasp.physics.preview`);
+    ``E'/k`` is the feed-forward of the envelope's rise over the next period.
 
 Sign of ``k_N``: the paper prints ``k_N = -0.75``.  Its text says the second
 term OPENS the gripper when ``N`` is excessive, which needs ``k_N > 0``; with
@@ -25,19 +30,24 @@ functions are the same laws for floats.
 """
 from __future__ import annotations
 
+import math
+
 from numba import njit
 
 from ..util import jitcache
 from .contact import n_req_kernel
 from .estimators import KNOWN, update_estimate_kernel
+from .preview import acceleration_at, envelope, holding_factor, update_estimates
 
-__all__ = ["CONTROLLERS", "FORCE", "LIMIT_SURFACE", "CONSTANT", "PAPER_GAINS", "closing_speed", "force_demand",
-           "demand_kernel", "command_kernel", "controller_reset", "controller_step", "STATE_FIELDS",
+__all__ = ["CONTROLLERS", "COM_ESTIMATORS", "FORCE", "LIMIT_SURFACE", "CONSTANT", "PREVIEW", "PAPER_GAINS", "closing_speed", "force_demand",
+           "demand_kernel", "command_kernel", "controller_reset", "controller_step", "feedback_step", "STATE_FIELDS",
            "STATE_SIZE"]
 
 #: Controller kinds, indexed by the integer codes the compiled kernel uses.
-CONTROLLERS = ("force", "limit_surface", "constant")
-FORCE, LIMIT_SURFACE, CONSTANT = 0, 1, 2
+CONTROLLERS = ("force", "limit_surface", "constant", "preview")
+FORCE, LIMIT_SURFACE, CONSTANT, PREVIEW = 0, 1, 2, 3
+#: CoM-offset estimates of the preview law (``estimator.com``).
+COM_ESTIMATORS = ("worst_case", "moment")
 
 #: The paper's gains with k_N read as +0.75 (see the module docstring).
 PAPER_GAINS = {"k_N": 0.75, "k_mu": 1.0, "v": 0.225}
@@ -62,12 +72,15 @@ def command_kernel(N, demand, k_N, v):
 
 
 #: The controller's state, in the order of its state vector (what a caller keeps between calls).
-STATE_FIELDS = ("u", "mu_hat", "c_hat")
-STATE_SIZE = 8      # room for the estimators' own statistics
+STATE_FIELDS = ("u", "mu_hat", "c_hat", "sum_F2", "sum_MF", "n_mass", "sum_m", "c_req", "m_req", "mu_req", "E",
+                "probe_done", "probe_target")
+STATE_SIZE = 16
 
 # indices into the simulator's parameter vector (safegrasp.simulation.kernel.P_FIELDS) and int vector (Q)
-_B, _MU, _KN, _KMU, _V, _VMAX, _CONTACT = 3, 4, 7, 8, 9, 16, 25
-_KIND, _EST = 0, 1
+_B, _MU, _K, _G, _KN, _KMU, _V, _VMAX, _CONTACT = 3, 4, 5, 6, 7, 8, 9, 16, 25
+_SF, _SM, _H, _R, _LEAD, _TS, _MHI, _CW, _MULO, _SLIP, _CAP, _DELAY = 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37
+_PROBE, _MUHI = 38, 39
+_KIND, _EST, _COM = 0, 1, 8
 
 
 @njit(**_JIT)
@@ -77,34 +90,115 @@ def controller_reset(cs, P, Q):
         cs[i] = 0.0
     if Q[_EST] == KNOWN:
         cs[1] = P[_MU]
+    cs[7], cs[8] = P[_CW], P[_MHI]
 
 
 @njit(**_JIT)
-def controller_step(cs, P, Q, t, N_meas, F_meas, M_meas):
+def controller_step(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas):
     """One call of the sampled controller at time ``t`` (s): update its state and return the command ``u``.
 
-    ``N_meas, F_meas, M_meas``: the measurement it reads (N, N, N m).  The
-    friction estimate is updated first, then eq 16 (or its limit-surface
-    variant) gives the closing speed, limited to ``actuator.max_speed``;
-    ``u`` is held until the next call.
+    ``N_meas, F_meas, M_meas``: the measurement it reads (N, N, N m);
+    ``seg_*``: the planned jaw motion (:func:`safegrasp.design.motion.motion_segments`),
+    which only the preview law reads.  The friction estimate is updated
+    first, then the law gives the closing speed, limited to
+    ``actuator.max_speed``; ``u`` is held until the next call.
     """
-    mu_hat = update_estimate_kernel(Q[_EST], cs[1], F_meas, M_meas, N_meas, P[_B], P[_MU], P[_CONTACT])
-    u = command_kernel(N_meas, demand_kernel(Q[_KIND], F_meas, M_meas, mu_hat, P[_KMU], P[_B]), P[_KN], P[_V])
-    vmax = P[_VMAX]
-    if u > vmax:
-        u = vmax
-    elif u < -vmax:
-        u = -vmax
+    if Q[_KIND] != PREVIEW:
+        u, mu_hat = feedback_step(Q[_KIND], Q[_EST], cs[1], N_meas, F_meas, M_meas, P[_B], P[_MU], P[_CONTACT],
+                                  P[_SF], P[_SM], P[_KMU], P[_KN], P[_V], P[_VMAX])
+    else:
+        mu_hat = update_estimate_kernel(Q[_EST], cs[1], F_meas, M_meas, N_meas, P[_B], P[_MU], P[_CONTACT],
+                                        P[_SF], P[_SM])
+        u = _limit(_preview(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas, mu_hat), P[_VMAX])
     cs[0] = u
     cs[1] = mu_hat
     return u
+
+
+@njit(**_JIT)
+def _limit(u, vmax):
+    if u > vmax:
+        return vmax
+    if u < -vmax:
+        return -vmax
+    return u
+
+
+@njit(**_JIT)
+def feedback_step(kind, est, mu_hat, N_meas, F_meas, M_meas, b, mu, contact, sigma_F, sigma_M, k_mu, k_N, v, vmax):
+    """``(u, mu_hat)`` of one call of the ``force`` or ``limit_surface`` law, from plain floats.
+
+    The same step as :func:`controller_step` for these laws (which calls it);
+    the simulator calls it directly because a compiled call that passes
+    arrays costs more than the law itself.
+    """
+    mu_hat = update_estimate_kernel(est, mu_hat, F_meas, M_meas, N_meas, b, mu, contact, sigma_F, sigma_M)
+    u = command_kernel(N_meas, demand_kernel(kind, F_meas, M_meas, mu_hat, k_mu, b), k_N, v)
+    return _limit(u, vmax), mu_hat
+
+
+@njit(**_JIT)
+def _preview(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas, mu_hat):
+    """The preview law's command (before the speed limit); updates its estimates in ``cs``."""
+    b, g = P[_B], P[_G]
+    mu_req = mu_hat if Q[_EST] == KNOWN else max(P[_MULO], mu_hat)
+    # the sample was taken sensor.delay ago, at the acceleration planned then
+    a_s = acceleration_at(t - P[_DELAY], seg_t, seg_a)
+    update_estimates(cs, N_meas, F_meas, M_meas, a_s, b, g, mu_req, P[_SF], P[_SM], Q[_COM] == 1, P[_MHI],
+                     P[_CW])
+    E0 = envelope(t, P[_H], seg_t, seg_v, seg_a, P[_KMU], cs[8], cs[7], mu_req, b, g, P[_SLIP], P[_R], P[_LEAD])
+    E1 = envelope(t + P[_TS], P[_H], seg_t, seg_v, seg_a, P[_KMU], cs[8], cs[7], mu_req, b, g, P[_SLIP], P[_R],
+                  P[_LEAD])
+    if P[_PROBE] > 0.0 and cs[11] == 0.0 and cs[5] >= 20.0:
+        E0, E1 = _probe(cs, P, seg_t, seg_v, seg_a, t, N_meas, F_meas, a_s, mu_req, E0, E1)
+    else:
+        cs[12] = 0.0
+    E0 = min(E0, P[_CAP])
+    E1 = min(E1, P[_CAP])
+    cs[9] = mu_req
+    cs[10] = E0
+    return P[_V] + (E1 - E0) / (P[_K] * P[_TS]) + P[_KN] * (E0 - N_meas)
+
+
+@njit(**_JIT)
+def _probe(cs, P, seg_t, seg_v, seg_a, t, N_meas, F_meas, a_s, mu_req, E0, E1):
+    """Lower the grip slowly to find the friction (``controller.probe`` N/s): ``(E0, E1)`` to track.
+
+    While the object sticks the measured ``|F|`` is the load ``m_hat*(g + a)/2``
+    and every lower force that still holds proves a higher ``mu`` (the
+    estimator's running maximum of the ratio rises with it); once the load
+    is no longer carried (``|F|`` four noise deviations below it) the object
+    has begun to slide, the estimator has ``mu`` and the probe ends.  It also
+    ends at the grip the most favourable friction of ``[uncertainty]`` would
+    need, and it pauses whenever the force could not climb back in time for
+    a coming requirement.
+    """
+    b, g = P[_B], P[_G]
+    load = 0.5 * (cs[6] / cs[5]) * (g + a_s)
+    if abs(F_meas) < load - 4.0 * P[_SF] - 1e-3 * load:
+        cs[11] = 1.0
+        return E0, E1
+    floor = 0.5 * cs[8] * (g + a_s) / P[_MUHI] * holding_factor(cs[7], b)
+    back = (E0 - floor) / P[_R] + 2.0 * P[_LEAD] if P[_R] < math.inf else 2.0 * P[_LEAD]
+    later = envelope(t + back, P[_H], seg_t, seg_v, seg_a, P[_KMU], cs[8], cs[7], mu_req, b, g, P[_SLIP], P[_R],
+                     P[_LEAD])
+    if later > E0 * (1.0 + 1e-9) or E1 > E0 * (1.0 + 1e-9):   # something harder is coming: hold, probe later
+        cs[12] = 0.0
+        return E0, E1
+    start = cs[12] if cs[12] > 0.0 else min(N_meas, E0)
+    target = max(floor, start - P[_PROBE] * P[_TS])
+    cs[12] = target
+    if target <= floor:
+        cs[11] = 1.0
+    return target, max(floor, target - P[_PROBE] * P[_TS])
 
 
 def force_demand(kind, F, M_o, mu_hat, k_mu, b):
     """The force the controller asks for (N): ``k_mu*|F|/mu_hat`` (``force``)
     or ``k_mu*N_req(F, M_o)`` at ``mu_hat`` (``limit_surface``)."""
     if kind not in ("force", "limit_surface"):
-        raise ValueError(f'kind = "{kind}": must be "force" or "limit_surface"')
+        raise ValueError(f'kind = "{kind}": must be "force" or "limit_surface" (the preview law asks for its '
+                         "envelope, not a demand from the measured wrench)")
     k = FORCE if kind == "force" else LIMIT_SURFACE
     return demand_kernel(k, float(F), float(M_o), float(mu_hat), float(k_mu), float(b))
 

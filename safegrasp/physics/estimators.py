@@ -17,6 +17,8 @@ Before any contact (``N = 0``) the running estimates are 0.  The compiled
 """
 from __future__ import annotations
 
+import math
+
 from numba import njit
 
 from ..util import jitcache
@@ -30,11 +32,16 @@ KNOWN, MAX_RATIO, LIMIT_SURFACE = 0, 1, 2
 
 
 @njit(cache=True, nogil=True)
-def update_estimate_kernel(kind, mu_hat, F, Mo, N, b, mu, contact):
+def update_estimate_kernel(kind, mu_hat, F, Mo, N, b, mu, contact, sigma_F, sigma_M):
     """One update of ``mu_hat`` from a measured wrench (compiled; ``kind`` an index into :data:`ESTIMATORS`).
 
     Samples with ``N <= contact`` (N) are not informative: before contact,
-    or within the noise of the force sensor, ``|F|/N`` means nothing.
+    or within the noise of the force sensor, ``|F|/N`` means nothing.  With
+    noisy samples (standard deviations ``sigma_F`` on ``N`` and ``F``,
+    ``sigma_M`` on ``M_o``) a running maximum of the raw ratio would climb
+    with the noise above ``mu``; the estimate is the running maximum of the
+    ratio's lower 3-sigma bound instead (the same as the raw ratio without
+    noise).
     """
     if kind == KNOWN:
         return mu
@@ -44,21 +51,25 @@ def update_estimate_kernel(kind, mu_hat, F, Mo, N, b, mu, contact):
         r = abs(F) / N
     else:
         r = mu_from_wrench_kernel(F, Mo, N, b)
+    if sigma_F > 0.0 or sigma_M > 0.0:
+        r -= 3.0 * math.sqrt((4.0 * sigma_M / b) ** 2 * (kind != MAX_RATIO) + sigma_F * sigma_F * (1.0 + r * r)) / N
     return r if r > mu_hat else mu_hat
 
 
-def update_estimate(kind, mu_hat, F, M_o, N, b, mu=None, contact=0.0):
+def update_estimate(kind, mu_hat, F, M_o, N, b, mu=None, contact=0.0, sigma_F=0.0, sigma_M=0.0):
     """One update of the friction-coefficient estimate from a measured wrench.
 
     ``mu`` (the true coefficient) is used only by ``kind = "known"``;
-    samples with ``N <= contact`` (N) leave the estimate as it is.
+    samples with ``N <= contact`` (N) leave the estimate as it is;
+    ``sigma_F``, ``sigma_M``: the noise of the samples (N, N m).
     """
     if kind not in ESTIMATORS:
         raise ValueError(f'kind = "{kind}": must be one of {", ".join(ESTIMATORS)}')
     if kind == "known" and mu is None:
         raise ValueError('kind = "known" needs mu')
     return update_estimate_kernel(ESTIMATORS.index(kind), float(mu_hat), float(F), float(M_o), float(N),
-                                  float(b), float(mu if mu is not None else 0.0), float(contact))
+                                  float(b), float(mu if mu is not None else 0.0), float(contact), float(sigma_F),
+                                  float(sigma_M))
 
 
 # numba caches per file; compiled callers embed code from other modules

@@ -17,7 +17,7 @@ import html
 import re
 from dataclasses import dataclass, field
 
-from .figures import RenderedFigure
+from ..plotting.figures import RenderedFigure
 
 __all__ = ["Text", "Note", "Bullets", "Table", "FigureRef", "Heading", "Finding", "Section", "render_markdown",
            "render_html", "fmt", "pct", "merge_data", "markdown_text", "markdown_cell"]

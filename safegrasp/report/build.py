@@ -33,10 +33,8 @@ overlap that job) but shown in its place.
 """
 from __future__ import annotations
 
-import multiprocessing
 import re
 import time
-from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,10 +45,12 @@ from ..version import __version__
 from ..design.design import Design, load_design
 from ..errors import DesignError
 from ..simulation.simulate import SimulationResult, simulate
-from ..util.io import atomic_directory, atomic_write_bytes, atomic_write_json, atomic_write_text, jsonable
+from ..util.io import atomic_write_bytes, atomic_write_json, atomic_write_text, jsonable
+from ..util.outdir import OutputDirectory
+from ..util.workers import spawn_pool, stop_pool
 from ..util.progress import Progress
 from .blocks import FigureRef, Finding, Section, Text, merge_data, render_html, render_markdown
-from .figures import RenderedFigure, render
+from ..plotting.figures import RenderedFigure, render
 from .sections.bounds import section_bounds
 from .sections.designs import section_designs
 from .sections.findings import section_findings
@@ -79,15 +79,15 @@ PREFETCH: list[Callable[["ReportContext"], None]] = [prefetch_tuning]
 
 @contextmanager
 def _background(enabled: bool):
-    """One worker process (spawned: no forked numba/CasADi state) for :data:`PREFETCH` jobs."""
+    """One worker process for :data:`PREFETCH` jobs (spawned; it exits when this process dies, by any signal)."""
     if not enabled:
         yield None
         return
-    ex = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+    ex = spawn_pool(1)
     try:
         yield ex
     except BaseException:
-        ex.shutdown(wait=False, cancel_futures=True)
+        stop_pool(ex)      # an interrupt or a failed section: the tuning stops now, not when it is done
         raise
     ex.shutdown(wait=True, cancel_futures=True)
 
@@ -280,10 +280,15 @@ def _report_data(ctx: ReportContext, built: list[Section], quick: bool) -> dict:
     return jsonable(data)
 
 
-def _write_report(out_dir, figures: dict[str, RenderedFigure], page: str, md: str, data: dict) -> list[str]:
-    """Write the report directory atomically; returns the files written, relative to ``out_dir``."""
+def _write_report(out: OutputDirectory, figures: dict[str, RenderedFigure], page: str, md: str,
+                  data: dict) -> list[str]:
+    """Write the report's files into ``out`` (staged, then moved in); returns them, relative to ``out``.
+
+    Files an earlier report wrote there and this one does not (figures of a
+    design no longer in it) are removed; nothing else in the directory is touched.
+    """
     files = []
-    with atomic_directory(out_dir) as tmp:
+    with out.staged(prune=True) as tmp:
         for f in figures.values():
             atomic_write_bytes(tmp / "figures" / f"{f.name}.png", f.png)
             atomic_write_text(tmp / "figures" / f"{f.name}.svg", f.svg)
@@ -295,7 +300,7 @@ def _write_report(out_dir, figures: dict[str, RenderedFigure], page: str, md: st
 
 
 def build_report(design_paths_or_designs, out_dir, quick: bool = False, progress: bool = True,
-                 sections: list | None = None, background: bool = True) -> ReportResult:
+                 sections: list | None = None, background: bool = True, force: bool = False) -> ReportResult:
     """Build the comparison report of one or more designs.
 
     Parameters
@@ -304,7 +309,12 @@ def build_report(design_paths_or_designs, out_dir, quick: bool = False, progress
         The designs (TOML paths or :class:`Design` objects); the first is
         the reference for single numbers such as ``critical.<kind>.analytic``.
     out_dir : path
-        The report directory; replaced atomically when the build succeeds.
+        The report directory (created if missing).  It must be new, empty or
+        written by safegrasp (its ``.safegrasp-manifest.json`` lists the
+        files it wrote); this is checked before any work starts.  When the
+        build succeeds, the report's files are moved in one by one
+        (each atomically) and replace only what an earlier report wrote;
+        the directory itself is never renamed or deleted.
     quick : bool
         Coarser sweeps (fewer offsets and masses); the designs' own runs are unchanged.
     progress : bool
@@ -314,6 +324,12 @@ def build_report(design_paths_or_designs, out_dir, quick: bool = False, progress
     background : bool
         Run the long jobs of :data:`PREFETCH` (the tuning) in a worker
         process alongside the sections (default); ``False`` runs them inline.
+        The worker exits when this process dies, by any signal
+        (:func:`safegrasp.util.workers.spawn_pool`).
+    force : bool
+        Also write into a directory that holds files safegrasp did not
+        write: files named like the report's are replaced, nothing else is
+        deleted or renamed.
 
     Returns
     -------
@@ -323,11 +339,13 @@ def build_report(design_paths_or_designs, out_dir, quick: bool = False, progress
     Raises
     ------
     DesignError
-        A design cannot be read (nothing is written).
+        A design cannot be read, or ``out_dir`` is refused (a file, a
+        directory holding other things, not writable): nothing is written.
     SimulationError
         A design's own run failed (the previous report is left untouched).
     """
     t0 = time.perf_counter()
+    out = OutputDirectory(out_dir, "report", force=force, option="out_dir =")   # refuse before any work
     designs = _load(design_paths_or_designs)
     secs = list(SECTIONS if sections is None else sections)
     with Progress(len(secs), "report", enabled=None if progress else False) as p, \
@@ -341,7 +359,7 @@ def build_report(design_paths_or_designs, out_dir, quick: bool = False, progress
         title = f"safegrasp report: {', '.join(d.name for d in designs)}"
         intro = _intro(designs, quick)
         data = _report_data(ctx, built, quick)
-        files = _write_report(out_dir, ctx.figures, render_html(title, intro, built, ctx.figures),
+        files = _write_report(out, ctx.figures, render_html(title, intro, built, ctx.figures),
                               render_markdown(title, intro, built), data)
     message = (f"wrote {len(built)} sections, {len(ctx.figures)} figures and {len(data['findings'])} findings "
                f"for {len(designs)} design(s) to {out_dir}")

@@ -9,13 +9,11 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from ..design.design import Design
 from ..design.motion import final_acceleration, motion_segments
 from ..physics import closed_form
-from ..physics.contact import TRANSLATIONAL_SLIP
 from ..physics.controllers import PAPER_GAINS
+from ..plotting.episodes import slip_episodes, windows
 
 __all__ = ["CONSTANT_FACTOR", "claim_design", "settled", "need", "final_critical_offset",
            "final_critical_mass", "constant_grip_force", "variant", "variants", "ramp_closed_form", "slip_episodes",
@@ -98,33 +96,3 @@ def ramp_closed_form(design: Design) -> dict | None:
         return None
     return {"t_s": t_s, "kv": ct.stiffness * cn.v, "N_at_stop": ct.stiffness * cn.v * t_s,
             "slip": g * t_s ** 2 / 6}
-
-
-def slip_episodes(t, mode, max_n: int = 3) -> list[tuple[int, int]]:
-    """Row ranges ``[i0, i1)`` of sliding (translational or rotational slip), short gaps merged."""
-    sl = np.asarray(mode) >= TRANSLATIONAL_SLIP
-    if not sl.any():
-        return []
-    d = np.diff(np.concatenate([[0], sl.astype(int), [0]]))
-    starts, stops = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
-    gap = max(2, int(0.01 * len(t)))
-    eps = [[int(starts[0]), int(stops[0])]]
-    for a, b in zip(starts[1:], stops[1:]):
-        if a - eps[-1][1] <= gap:
-            eps[-1][1] = int(b)
-        else:
-            eps.append([int(a), int(b)])
-    return [tuple(e) for e in eps[:max_n]]
-
-
-def windows(t, episodes):
-    """Time windows (s) of a history figure: the whole run, then a zoom on each finite slip episode."""
-    T = float(t[-1])
-    wins = [(0.0, T)]
-    for i0, i1 in episodes:
-        t0, t1 = float(t[i0]), float(t[min(i1, len(t) - 1)])
-        L = max(t1 - t0, 20 * (t[1] - t[0]) if len(t) > 1 else 0.0)
-        w = (max(0.0, t0 - 0.1 * L - 0.002 * T), min(T, t1 + 0.5 * L + 0.002 * T))
-        if i1 < len(t) and w[1] - w[0] < 0.5 * T:
-            wins.append(w)
-    return wins

@@ -30,6 +30,7 @@ from ..design.design import Design
 from ..design.schema import SCHEMA, coerce, format_value, split_key
 from ..errors import DesignError
 from ..physics.contact import MODES
+from ..plotting.mixins import TableViews
 from ..util import jitcache
 from . import kernel
 from ..physics.sensing import noise_stream_seed
@@ -270,8 +271,8 @@ def with_noise_seeds(design: Design, n: int, cols: dict) -> dict:
 # result
 # --------------------------------------------------------------------------
 
-@dataclass
-class BatchResult:
+@dataclass(repr=False)
+class BatchResult(TableViews):
     """Summaries of a batch of exact simulations, one array entry per scenario.
 
     The arrays are the fields of :meth:`safegrasp.SimulationResult.summary`
@@ -352,6 +353,7 @@ class BatchResult:
     scenario_status: np.ndarray = field(init=False, repr=False)
     status: str = field(init=False)
     message: str = field(init=False)
+    display_fields = ("scenarios", "held", "held_fraction", "keys")
 
     def __post_init__(self):
         S, h = self.S, self.dt

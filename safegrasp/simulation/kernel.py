@@ -40,7 +40,8 @@ from numba import njit
 from ..design.design import Design
 from ..design.motion import motion_segments
 from ..physics.contact import INCIPIENT_ROTATIONAL, STICK, prox_step
-from ..physics.controllers import CONSTANT, CONTROLLERS, STATE_SIZE, controller_reset, controller_step
+from ..physics.controllers import (COM_ESTIMATORS, CONSTANT, CONTROLLERS, PREVIEW, STATE_SIZE, controller_reset,
+                                   controller_step, feedback_step)
 from ..physics.drive import jaw_step, stall
 from ..physics.estimators import ESTIMATORS
 from ..physics.sensing import normal_deviate, quantise
@@ -53,10 +54,12 @@ __all__ = ["pack", "run", "jaw_velocity_grid", "P_FIELDS", "Q_FIELDS", "S_FIELDS
 #: Names of the entries of the parameter vector ``P``.
 P_FIELDS = ("m", "I", "c", "b", "mu", "k", "g", "k_N", "k_mu", "v", "normal_force", "h", "max_slip",
             "max_rotation", "tol", "N0", "max_speed", "tau", "alpha", "max_accel", "max_force", "noise_force",
-            "noise_moment", "resolution_force", "resolution_moment", "contact")
+            "noise_moment", "resolution_force", "resolution_moment", "contact", "sigma_F", "sigma_M", "horizon",
+            "rate_limit", "lead", "period", "m_hi", "c_worst", "mu_lo", "slip_target", "cap", "delay", "probe",
+            "mu_hi")
 #: Names of the entries of the integer vector ``Q``.
 Q_FIELDS = ("controller", "estimator", "sample_every", "n_steps", "sensor_every", "delay_samples", "seed",
-            "record_every")
+            "record_every", "com")
 #: Names of the entries of the summary vector ``S``.
 S_FIELDS = ("status", "stopped", "rows", "final_N", "peak_N", "slip", "rotation", "last_slide_row",
             "final_mode", "mean_N", "final_mu_hat", "n_stick", "n_inc_trans", "n_inc_rot", "n_trans",
@@ -96,6 +99,7 @@ def pack(design: Design):
     opt = lambda x, default: default if x is None else x  # noqa: E731
     # a sample within a few noise deviations (or one quantisation step) of 0 is no evidence of contact
     contact = 3.0 * sen.noise_force + sen.resolution_force
+    every = _every(cn.rate, h)
     P = np.array([
         o.mass, o.inertia, o.com_offset, ct.width, ct.friction, ct.stiffness, sim.gravity,
         opt(cn.k_N, 0.0), opt(cn.k_mu, 0.0), opt(cn.v, 0.0), opt(cn.normal_force, 0.0),
@@ -104,13 +108,29 @@ def pack(design: Design):
         math.exp(-2.0 * math.pi * fc * h) if fc > 0 else 0.0,
         opt(act.max_accel, math.inf), opt(act.max_force, math.inf), sen.noise_force, sen.noise_moment,
         sen.resolution_force, sen.resolution_moment, contact,
+        *_preview_parameters(design, every * h),
     ], dtype=np.float64)
-    every = _every(cn.rate, h)
     s_every = _every(sen.rate, h) if sen.rate is not None else every
     delay = int(round(sen.delay / (s_every * h)))
-    Q = np.array([ck, ek, every, sim.n_steps, s_every, delay, sen.seed, sim.record_every], dtype=np.int64)
+    Q = np.array([ck, ek, every, sim.n_steps, s_every, delay, sen.seed, sim.record_every,
+                  COM_ESTIMATORS.index(design.estimator.com)], dtype=np.int64)
     seg = tuple(np.asarray(a, dtype=np.float64) for a in motion_segments(design))
     return P, Q, seg
+
+
+def _preview_parameters(design: Design, period: float) -> tuple:
+    """``sigma_F .. delay`` of :data:`P_FIELDS`: the sensor's noise and what the preview law knows in advance."""
+    sen, act, u, o = design.sensor, design.actuator, design.uncertainty, design.object
+    sF = math.sqrt(sen.noise_force ** 2 + sen.resolution_force ** 2 / 12.0)
+    sM = math.sqrt(sen.noise_moment ** 2 + sen.resolution_moment ** 2 / 12.0)
+    rate = design.contact.stiffness * act.max_speed if act.max_speed is not None else math.inf
+    m_hi = u.mass[1] if u.mass is not None else o.mass
+    c_worst = max(abs(u.com_offset[0]), abs(u.com_offset[1])) if u.com_offset is not None else abs(o.com_offset)
+    mu_lo, mu_hi = u.friction if u.friction is not None else (design.contact.friction, design.contact.friction)
+    caps = [x for x in (None if o.max_normal_force is None else 0.98 * o.max_normal_force, act.max_force)
+            if x is not None]
+    return (sF, sM, design.controller.horizon or 0.0, rate, period + act.time_constant, period, m_hi, c_worst, mu_lo,
+            design.tuning.slip_tol, min(caps) if caps else math.inf, sen.delay, design.controller.probe or 0.0, mu_hi)
 
 
 def new_summary():
@@ -160,34 +180,14 @@ def jaw_velocity_grid(seg_t, seg_v, seg_a, h, n):
 
 
 @njit(cache=True, nogil=True)
-def _sample(buf, j, P, seed, Nf, Ff, Mf):
-    """Sample ``j`` of the sensor: noise and quantisation on the filtered signals, into the delay line."""
-    sN, sM, qF, qM = P[21], P[22], P[23], P[24]
+def _sample(j, seed, sN, sM, qF, qM, Nf, Ff, Mf):
+    """Sample ``j`` of the sensor: noise and quantisation on the filtered signals ``(N, F, M_o)``."""
     if sN > 0.0:
         Nf = Nf + sN * normal_deviate(seed, j, 0)
         Ff = Ff + sN * normal_deviate(seed, j, 1)
     if sM > 0.0:
         Mf = Mf + sM * normal_deviate(seed, j, 2)
-    slot = j % buf.shape[1]
-    buf[0, slot] = quantise(Nf, qF)
-    buf[1, slot] = quantise(Ff, qF)
-    buf[2, slot] = quantise(Mf, qM)
-
-
-@njit(cache=True, nogil=True)
-def _arrived(buf, j, d):
-    """The sample that has arrived when sample ``j`` is taken: sample ``max(j - d, 0)``."""
-    slot = (j - d if j >= d else 0) % buf.shape[1]
-    return buf[0, slot], buf[1, slot], buf[2, slot]
-
-
-@njit(cache=True, nogil=True)
-def _log_call(CL, k, t, Nm, Fm, Mm, u):
-    CL[0, k] = t
-    CL[1, k] = Nm
-    CL[2, k] = Fm
-    CL[3, k] = Mm
-    CL[4, k] = u
+    return quantise(Nf, qF), quantise(Ff, qF), quantise(Mf, qM)
 
 
 @njit(cache=True, nogil=True)
@@ -201,7 +201,8 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
     Nc, h = P[10], P[11]
     max_slip, max_rot, tol, N0, tau, alpha = P[12], P[13], P[14], P[15], P[17], P[18]
     a_max, f_max = P[19], P[20]
-    ck, every, n, s_every, d, seed, rec = Q[0], Q[2], Q[3], Q[4], Q[5], Q[6], Q[7]
+    ck, ek, every, n, s_every, d, seed, rec = Q[0], Q[1], Q[2], Q[3], Q[4], Q[5], Q[6], Q[7]
+    kN, kmu, v, vmax, contact, sF_eff, sM_eff = P[7], P[8], P[9], P[16], P[25], P[26], P[27]
     eps = 1e-9 * h
 
     for q in range(S.size):
@@ -221,6 +222,9 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
     lag = math.exp(-h / tau) if tau > 0.0 else 0.0
     cs = np.zeros(STATE_SIZE)
     controller_reset(cs, P, Q)
+    # the delay line: slot `newest` holds the newest sample, the next slot (cyclically) the one taken d samples
+    # earlier;
+    # before d samples exist every slot holds the reading at t = 0
     buf = np.zeros((3, d + 1))
 
     # what the sensor reads at t = 0: the friction the first step needs with N(0)
@@ -231,13 +235,18 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
     Nf = N
     Ff = r0[2]
     Mf = r0[3] + c * r0[2]
-    _sample(buf, 0, P, seed, Nf, Ff, Mf)
-    Nm, Fm, Mm = _arrived(buf, 0, d)
+    sN, sM, qF, qM = P[21], P[22], P[23], P[24]
+    Nm, Fm, Mm = _sample(0, seed, sN, sM, qF, qM, Nf, Ff, Mf)
+    for q in range(d + 1):
+        buf[0, q], buf[1, q], buf[2, q] = Nm, Fm, Mm
+    newest = 0
+    # counters instead of i % period: integer division costs more than the friction step's arithmetic
+    to_sample, to_call, to_record, j_sample = s_every, every, rec, 0
     u = 0.0
     if closed:
-        u = controller_step(cs, P, Q, 0.0, Nm, Fm, Mm)
+        u = controller_step(cs, P, Q, seg_t, seg_v, seg_a, 0.0, Nm, Fm, Mm)
         if record:
-            _log_call(CL, 0, 0.0, Nm, Fm, Mm, u)
+            CL[0, 0], CL[1, 0], CL[2, 0], CL[3, 0], CL[4, 0] = 0.0, Nm, Fm, Mm, u
     sumN = 0.0
     sumN2 = 0.0
     peakN = 0.0
@@ -274,15 +283,31 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
             Nf = N
             Ff = F
             Mf = Mo
-        if i % s_every == 0:
-            _sample(buf, i // s_every, P, seed, Nf, Ff, Mf)
-            Nm, Fm, Mm = _arrived(buf, i // s_every, d)
-        if closed and i % every == 0:
-            u = controller_step(cs, P, Q, t, Nm, Fm, Mm)
-            if record:
-                _log_call(CL, i // every, t, Nm, Fm, Mm, u)
+        to_sample -= 1
+        if to_sample == 0:
+            to_sample = s_every
+            j_sample += 1
+            newest = newest + 1 if newest < d else 0
+            buf[0, newest], buf[1, newest], buf[2, newest] = _sample(j_sample, seed, sN, sM, qF, qM, Nf, Ff, Mf)
+            oldest = newest + 1 if newest < d else 0
+            Nm, Fm, Mm = buf[0, oldest], buf[1, oldest], buf[2, oldest]
+        to_call -= 1
+        if to_call == 0:
+            to_call = every
+            if closed:
+                if ck == PREVIEW:
+                    u = controller_step(cs, P, Q, seg_t, seg_v, seg_a, t, Nm, Fm, Mm)
+                else:   # the same law from plain floats: an array-passing call costs more than the law
+                    u, cs[1] = feedback_step(ck, ek, cs[1], Nm, Fm, Mm, b, mu, contact, sF_eff, sM_eff, kmu, kN, v,
+                                             vmax)
+                    cs[0] = u
+                if record:
+                    k_call = i // every
+                    CL[0, k_call], CL[1, k_call], CL[2, k_call], CL[3, k_call], CL[4, k_call] = t, Nm, Fm, Mm, u
         rows = i
-        if record and (i % rec == 0 or i == n):
+        to_record -= 1
+        if record and (to_record == 0 or i == n):
+            to_record = rec
             H[0, r_out] = t
             H[1, r_out] = N
             H[2, r_out] = F
@@ -330,7 +355,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
             S[1] = STOP_ROTATION
             stop = True
         if stop:
-            if record and i % rec != 0 and i != n:   # the last row stepped is always in the history
+            if record and to_record != rec and i != n:   # the last row stepped is always in the history
                 r_out = _record_last(H, r_out, t, N, F, Mo, w, om, y, th, x, mu_used, mode, Vt, u_used, Nm, Fm,
                                      Mm, u, cs[2], xd)
             break

@@ -19,6 +19,7 @@ from .. import status as st
 from ..design.design import Design
 from ..errors import DesignError, SimulationError
 from ..physics.contact import MODES
+from ..util.display import Display, array_columns, to_frame
 from ..util.io import atomic_write_text, write_csv
 from ..util.memory import check_fits
 from . import kernel
@@ -73,8 +74,8 @@ def summary_from_vector(S, h: float, max_slip: float, max_rotation: float, max_n
     }
 
 
-@dataclass
-class SimulationResult:
+@dataclass(repr=False)
+class SimulationResult(Display):
     """Time histories of one closed-loop run.
 
     Rows are the steps ``i = 1..n`` at ``t_i = i*dt``; the contact
@@ -154,6 +155,19 @@ class SimulationResult:
     status: str
     message: str
     summary_values: dict = field(repr=False, default_factory=dict)
+    display_fields = ("held", "final_normal_force", "peak_normal_force", "slip", "rotation", "final_mode")
+
+    def plot(self, windows=None, title: str | None = None):
+        """The report's history figure (paper Figs 5, 6) of this run: a :class:`matplotlib.figure.Figure`.
+
+        ``windows``: time windows (s) as columns, default the whole run and zooms on its slip episodes.
+        """
+        from ..plotting.results import history_figure
+        return history_figure(self, windows, title)
+
+    def to_pandas(self):
+        """The time histories as a :class:`pandas.DataFrame` (columns of ``history.csv``; needs ``safegrasp[pandas]``)."""
+        return to_frame({**array_columns(self, self.t.size), "mode": self.modes})
 
     @property
     def success(self) -> bool:
@@ -224,7 +238,7 @@ def normal_force_schedule(design: Design, t, N) -> np.ndarray:
     return np.interp(rows, t, N)
 
 
-def simulate(design: Design, normal_force=None) -> SimulationResult:
+def simulate(design: Design, normal_force: np.ndarray | tuple | None = None) -> SimulationResult:
     """Simulate a design's closed loop exactly.
 
     Parameters

@@ -3,8 +3,9 @@
 :func:`critical_value` scans a parameter (first of all the CoM offset
 ``object.com_offset``) over ``[lo, hi]`` with exact simulations
 (:func:`safegrasp.simulate_batch`), finds the first value, going up from
-``lo``, at which the outcome changes, and narrows it down by bisection on
-exact simulations.  "Held" is the simulator's verdict: the run ends in stick
+``lo``, at which the outcome changes, and narrows it down on exact simulations
+(bisection, or for long runs one point per core and round, all in one batch:
+:func:`section_change`).  "Held" is the simulator's verdict: the run ends in stick
 (zero relative twist) and was not stopped by ``sim.max_slip`` /
 ``sim.max_rotation``.
 
@@ -40,6 +41,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from .. import status as st
@@ -48,8 +50,15 @@ from ..design.schema import SCHEMA, format_value, split_key
 from ..errors import DesignError
 from ..physics.closed_form import critical_offset_at_rest, holds_settled
 from ..simulation.batch import simulate_batch
+from ..util.display import Display
+from ..util.progress import Progress
 
-__all__ = ["critical_value", "CriticalResult", "analytic_critical", "bisect_change"]
+__all__ = ["critical_value", "CriticalResult", "analytic_critical", "bisect_change", "section_change",
+           "points_per_round", "PARALLEL_STEPS"]
+
+#: Simulations of at least this many steps are searched with one point per thread and round
+#: (:func:`points_per_round`).
+PARALLEL_STEPS = 10_000
 
 #: Keys the settled-force condition depends on, per controller kind.
 _STATIC_KEYS = {"object.mass", "object.com_offset", "contact.width", "contact.friction", "sim.gravity"}
@@ -68,8 +77,8 @@ _STATUS_TEXT = {
 }
 
 
-@dataclass
-class CriticalResult(st.ResultStatus):
+@dataclass(repr=False)
+class CriticalResult(Display, st.ResultStatus):
     """Where the outcome of a design changes along one parameter.
 
     Attributes
@@ -107,6 +116,7 @@ class CriticalResult(st.ResultStatus):
     scan_values: np.ndarray = field(repr=False)
     scan_held: np.ndarray = field(repr=False)
     min_stick: float = 0.0
+    display_fields = ("param", "critical", "analytic", "bracket", "simulations")
 
     @property
     def message(self) -> str:
@@ -205,9 +215,81 @@ def _holds(design: Design, param: str, values: np.ndarray, min_stick: float, par
         return r.held & (r.duration - r.settle_time >= min_stick * r.duration)
 
 
+def points_per_round(design: Design) -> int:
+    """Interior points each round of the search evaluates in one batch: one per thread, or 1 for short runs.
+
+    With ``k`` points a round narrows the bracket ``k + 1`` times in the wall
+    time of one simulation (``k`` = the batch's threads,
+    ``numba.get_num_threads()``).  Below :data:`PARALLEL_STEPS` steps a
+    simulation costs less than starting the batch's threads (on the 2-core
+    machine: 3 000 steps take 5 ms alone and 10 ms as two in parallel), so
+    short runs bisect one point at a time.
+    """
+    if design.sim.n_steps < PARALLEL_STEPS:
+        return 1
+    return max(1, int(numba.get_num_threads()))
+
+
+def section_change(same, a: float, b: float, tol: float, points: int = 1, max_rounds: int = 10_000,
+                   on_round=None) -> tuple[float, float, int]:
+    """Narrow a bracket ``[a, b]`` of an outcome change, ``points`` interior points per round.
+
+    Each round evaluates ``k = min(points, ceil((b - a)/tol) - 1)`` equally
+    spaced interior points at once (``same(xs)``: a bool array, whether the
+    outcome at each ``x`` is the one at ``a``) and keeps the cell of the first
+    change going up from ``a``: the bracket shrinks ``k + 1`` times per round.
+    With ``points = 1`` this is :func:`bisect_change` (the same midpoints).
+    Stops when ``b - a <= tol``, when no interior point is left in floating
+    point, or after ``max_rounds``; ``on_round(a, b)`` is called after each
+    round.  Returns ``(a, b, evaluations)``.
+    """
+    evaluations = rounds = 0
+    while b - a > tol and rounds < max_rounds:
+        k = max(1, min(int(points), math.ceil((b - a) / tol) - 1))
+        xs = sorted({(1.0 - j / (k + 1)) * a + (j / (k + 1)) * b for j in range(1, k + 1)} - {a, b})
+        xs = [x for x in xs if a < x < b]
+        if not xs:  # the bracket cannot shrink further in floating point
+            break
+        kept = np.asarray(same(np.array(xs)), dtype=bool)
+        evaluations += len(xs)
+        rounds += 1
+        changed = np.flatnonzero(~kept)
+        if changed.size:
+            j = int(changed[0])
+            a, b = (xs[j - 1] if j > 0 else a), xs[j]
+        else:
+            a = xs[-1]
+        if on_round is not None:
+            on_round(a, b)
+    return a, b, evaluations
+
+
+def _check_arguments(design: Design, param: str, lo, hi, tol, scan, min_stick) -> tuple[float, float, float]:
+    """Validate the arguments of :func:`critical_value`; returns ``(lo, hi, tol)`` with the defaults filled in."""
+    split_key(param)
+    sec, key = param.split(".")
+    if SCHEMA[sec][key].kind not in ("number",):
+        raise DesignError(f"param = {format_value(param)}: must be a numeric design key "
+                          "(e.g. object.com_offset, object.mass, contact.friction, controller.k_N)")
+    dlo, dhi = (None, None) if (lo is not None and hi is not None) else _default_bracket(design, param)
+    lo = float(dlo if lo is None else lo)
+    hi = float(dhi if hi is None else hi)
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise DesignError(f"lo, hi = {lo:g}, {hi:g}: must be finite with lo < hi")
+    tol = float(1e-6 * (hi - lo) if tol is None else tol)
+    if not (math.isfinite(tol) and tol > 0):
+        raise DesignError(f"tol = {tol:g}: must be a finite number > 0")
+    if int(scan) < 2:
+        raise DesignError(f"scan = {scan}: must be >= 2")
+    if not (0.0 <= float(min_stick) <= 1.0):
+        raise DesignError(f"min_stick = {min_stick}: must be a fraction of the run in [0, 1]")
+    return lo, hi, tol
+
+
 def critical_value(design: Design, param: str = "object.com_offset", lo: float | None = None,
                    hi: float | None = None, tol: float | None = None, scan: int = 17,
-                   min_stick: float = 0.0) -> CriticalResult:
+                   min_stick: float = 0.0, points: int | None = None,
+                   progress: bool | None = None) -> CriticalResult:
     """Smallest value of ``param`` in ``[lo, hi]`` at which the grip's outcome changes.
 
     Parameters
@@ -232,6 +314,13 @@ def critical_value(design: Design, param: str = "object.com_offset", lo: float |
         also requires the object to have stayed stuck for at least that
         share of the run at its end, which rejects stick-slip limit cycles
         (e.g. an unstable sampled loop) whose last row happens to stick.
+    points : int, optional
+        Interior points per round of the search, simulated in one batch
+        (:func:`section_change`); default :func:`points_per_round` (one per
+        core for long runs, plain bisection for short ones).
+    progress : bool, optional
+        Show a progress bar (default: when someone can see it,
+        :func:`safegrasp.util.progress.interactive`).
 
     Returns
     -------
@@ -246,38 +335,26 @@ def critical_value(design: Design, param: str = "object.com_offset", lo: float |
         Unknown or non-numeric key, ``lo >= hi``, a non-positive ``tol``, or
         a value in the range the design does not allow.
     """
-    split_key(param)
-    sec, key = param.split(".")
-    if SCHEMA[sec][key].kind not in ("number",):
-        raise DesignError(f"param = {format_value(param)}: must be a numeric design key "
-                          "(e.g. object.com_offset, object.mass, contact.friction, controller.k_N)")
-    dlo, dhi = (None, None) if (lo is not None and hi is not None) else _default_bracket(design, param)
-    lo = float(dlo if lo is None else lo)
-    hi = float(dhi if hi is None else hi)
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-        raise DesignError(f"lo, hi = {lo:g}, {hi:g}: must be finite with lo < hi")
-    tol = float(1e-6 * (hi - lo) if tol is None else tol)
-    if not (math.isfinite(tol) and tol > 0):
-        raise DesignError(f"tol = {tol:g}: must be a finite number > 0")
-    if int(scan) < 2:
-        raise DesignError(f"scan = {scan}: must be >= 2")
-    if not (0.0 <= float(min_stick) <= 1.0):
-        raise DesignError(f"min_stick = {min_stick}: must be a fraction of the run in [0, 1]")
-
+    lo, hi, tol = _check_arguments(design, param, lo, hi, tol, scan, min_stick)
+    k = points_per_round(design) if points is None else int(points)
+    if k < 1:
+        raise DesignError(f"points = {points}: must be an integer >= 1")
     values = np.linspace(lo, hi, int(scan))
-    held = _holds(design, param, values, float(min_stick), True)
-    sims = values.size
-    analytic, note = analytic_critical(design, param, lo, hi)
-    change = np.flatnonzero(held != held[0])
-    if change.size == 0:
-        status = st.HOLDS_OVER_RANGE if held[0] else st.FAILS_OVER_RANGE
-        return CriticalResult(param, None, analytic, None, sims, status, lo, hi, tol, note, values, held,
-                              float(min_stick))
-    h0 = bool(held[0])
-    a, b, steps = bisect_change(
-        lambda x: bool(_holds(design, param, np.array([x]), float(min_stick), False)[0]) == h0,
-        float(values[change[0] - 1]), float(values[change[0]]), tol, max_steps=10_000)
-    sims += steps
+    rounds = math.ceil(max(math.log((values[1] - values[0]) / tol), 0.0) / math.log(k + 1))
+    with Progress(1 + rounds, f"critical {param}", enabled=progress) as bar:
+        held = _holds(design, param, values, float(min_stick), True)
+        bar.update(1, note=f"scan of {values.size} values")
+        analytic, note = analytic_critical(design, param, lo, hi)
+        change = np.flatnonzero(held != held[0])
+        if change.size == 0:
+            status = st.HOLDS_OVER_RANGE if held[0] else st.FAILS_OVER_RANGE
+            return CriticalResult(param, None, analytic, None, values.size, status, lo, hi, tol, note, values, held,
+                                  float(min_stick))
+        h0 = bool(held[0])
+        a, b, sims = section_change(
+            lambda xs: _holds(design, param, xs, float(min_stick), xs.size > 1) == h0,
+            float(values[change[0] - 1]), float(values[change[0]]), tol, k,
+            on_round=lambda a, b: bar.update(1, note=f"bracket [{a:.6g}, {b:.6g}]"))
     status = st.FAILS_ABOVE if h0 else st.FAILS_BELOW
-    return CriticalResult(param, 0.5 * (a + b), analytic, (a, b), sims, status, lo, hi, tol, note, values, held,
-                          float(min_stick))
+    return CriticalResult(param, 0.5 * (a + b), analytic, (a, b), values.size + sims, status, lo, hi, tol, note,
+                          values, held, float(min_stick))

@@ -4,8 +4,11 @@
 samples of its ``[uncertainty]`` box (a seeded :class:`numpy.random.Generator`)
 or a Cartesian grid over any numeric keys -- with
 :func:`safegrasp.simulate_batch`, chunk by chunk, and summarises the
-outcome: the fraction held with a Wilson 95 % interval and quantiles of the
-final slip, rotation and peak normal force.
+outcome: the fraction held with a 95 % interval (Wilson or Clopper-Pearson,
+:func:`scipy.stats.binomtest`) and quantiles of the final slip, rotation and
+peak normal force.  A sweep keeps one summary row per scenario and no
+per-step histories; its memory is estimated before anything is drawn, and a
+sweep that will not fit is refused with one line.
 
 With a directory the sweep is resumable: a manifest records the arguments,
 each finished chunk is written atomically (:mod:`safegrasp.util.io`) as
@@ -14,40 +17,44 @@ the same arguments skips the finished chunks, and an interrupt loses
 nothing that was finished.  The scenarios are drawn up front from the seed,
 so the numbers do not depend on the chunking, the workers or the scheduler.
 
-Chunks run in local processes (:class:`concurrent.futures.ProcessPoolExecutor`)
-by default, in this process with ``workers=0``, or on an existing
-dask.distributed cluster with ``scheduler=ADDRESS`` (optional extra
-``safegrasp[cluster]``).  Only the main process writes files, so the
-cluster's workers need safegrasp but no shared file system.
+Chunks run in local processes (:func:`safegrasp.util.workers.spawn_pool`:
+they exit when this process dies, by any signal) by default, in this
+process with ``workers=0``, or on an existing dask.distributed cluster with
+``scheduler=ADDRESS`` (optional extra ``safegrasp[cluster]``; a chunk whose
+worker dies is run again, with the same numbers).  Only the main process
+writes files, so the cluster's workers need safegrasp but no shared file
+system.  A directory is never taken over from a user: see
+:func:`check_directory`.
 """
 from __future__ import annotations
 
-import io as _io
 import json
 import math
-import multiprocessing
 import os
-import signal
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from contextlib import closing
 from dataclasses import dataclass, field
 from pathlib import Path
-from statistics import NormalDist
 
 import numpy as np
+from scipy.stats import binomtest
 
 from .. import status as st
 from ..design.design import Design
 from ..design.schema import SCHEMA, split_key
-from ..errors import DesignError, SolverError
+from ..errors import DesignError
+from ..plotting.mixins import TableViews
 from ..simulation.batch import TABLE_COLUMNS, check_scenarios, simulate_batch, with_noise_seeds
-from ..util.io import atomic_write_bytes, atomic_write_json, read_csv, write_csv
+from ..util import tables
+from ..util.io import atomic_write_json
+from ..util.memory import check_fits
+from ..util.chunkstore import ChunkStore
 from ..util.progress import Progress
+from ..util.workers import run_tasks
 from ..version import __version__
 
 __all__ = ["sweep", "SweepResult", "parse_grid", "monte_carlo_scenarios", "grid_scenarios", "wilson_interval",
-           "run_chunk", "read_table", "QUANTILE_LEVELS"]
+           "proportion_interval", "INTERVALS",
+           "run_chunk", "read_table", "check_directory", "QUANTILE_LEVELS"]
 
 #: Quantile levels reported for slip, rotation and peak normal force.
 QUANTILE_LEVELS = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
@@ -108,22 +115,33 @@ def monte_carlo_scenarios(design: Design, samples: int, seed: int = 0) -> dict[s
     return {k: rng.uniform(lo, hi, size=int(samples)) for k, (lo, hi) in ranges.items()}
 
 
-def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion ``k/n``.
+#: Confidence intervals of a proportion: the name of the ``interval`` argument -> scipy's method.
+INTERVALS = {"wilson": "wilson", "clopper-pearson": "exact"}
 
-    ``(p + z^2/2n -+ z*sqrt(p(1 - p)/n + z^2/4n^2)) / (1 + z^2/n)`` with
-    ``z`` the two-sided normal quantile; unlike the normal approximation it
-    stays inside ``[0, 1]`` and is not degenerate at ``k = 0`` or ``k = n``.
+
+def proportion_interval(k: int, n: int, confidence: float = 0.95, interval: str = "wilson") -> tuple[float, float]:
+    """Confidence interval of a binomial proportion ``k/n`` (:func:`scipy.stats.binomtest`).
+
+    ``interval = "wilson"``: the Wilson score interval; ``"clopper-pearson"``:
+    the exact (conservative) Clopper-Pearson interval.  Both stay inside
+    ``[0, 1]`` and are not degenerate at ``k = 0`` or ``k = n``, where the
+    lower (upper) end is exactly 0 (1).
     """
+    if interval not in INTERVALS:
+        raise DesignError(f'interval = "{interval}": must be "wilson" or "clopper-pearson"')
     if n <= 0:
-        raise ValueError("wilson_interval needs n >= 1")
-    z = NormalDist().inv_cdf(0.5 + confidence / 2)
-    p = k / n
-    den = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    # at k = 0 (k = n) the lower (upper) end is exactly 0 (1); say so rather than leave round-off
-    return (0.0 if k == 0 else max(0.0, centre - half)), (1.0 if k == n else min(1.0, centre + half))
+        raise ValueError("proportion_interval needs n >= 1")
+    ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=confidence, method=INTERVALS[interval])
+    return (0.0 if k == 0 else max(0.0, float(ci.low))), (1.0 if k == n else min(1.0, float(ci.high)))
+
+
+def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of ``k/n``: :func:`proportion_interval` with ``interval="wilson"``.
+
+    ``(p + z^2/2n -+ z*sqrt(p(1 - p)/n + z^2/4n^2)) / (1 + z^2/n)``, ``z``
+    the two-sided normal quantile.
+    """
+    return proportion_interval(k, n, confidence, "wilson")
 
 
 def _quantiles(x: np.ndarray) -> list:
@@ -145,63 +163,25 @@ def run_chunk(design: Design, scenarios: dict, first: int, parallel: bool = Fals
     return cols
 
 
-def _have_pyarrow() -> bool:
-    try:
-        import pyarrow  # noqa: F401
-        import pyarrow.parquet  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-def _write_table(path: Path, cols: dict, fmt: str) -> Path:
-    if fmt == "parquet":
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-        tab = pa.table({k: pa.array(list(v) if k in _STR_COLS else np.asarray(v)) for k, v in cols.items()})
-        buf = _io.BytesIO()
-        pq.write_table(tab, buf)
-        return atomic_write_bytes(path, buf.getvalue())
-    num = {k: np.asarray(v, dtype=float) for k, v in cols.items() if k not in _STR_COLS}
-    return write_csv(path, num, extra={k: list(cols[k]) for k in _STR_COLS if k in cols})
-
-
 def read_table(path: str | Path, columns: list | None = None) -> dict[str, np.ndarray]:
     """Read a sweep table (``.parquet`` or ``.csv``) into ``{column: array}``."""
-    p = Path(path)
-    if p.suffix == ".parquet":
-        import pyarrow.parquet as pq
-        t = pq.read_table(p)
-        out = {k: (np.array(t.column(k).to_pylist(), dtype=object) if k in _STR_COLS
-                   else t.column(k).to_numpy()) for k in t.column_names}
-    else:
-        out = read_csv(p)
-        for k in _STR_COLS:
-            if k in out:
-                out[k] = np.asarray(out[k], dtype=object)
-        for k in _BOOL_COLS:
-            if k in out:
-                out[k] = out[k] != 0
-        for k in _INT_COLS:
-            if k in out:
-                out[k] = out[k].astype(np.int64)
+    out = tables.read_table(path, _STR_COLS, _BOOL_COLS, _INT_COLS)
     if columns is None:  # CSV stores strings last: restore the order of BatchResult.table
         first = [k for k in out if k == "scenario"] + [k for k in out if k != "scenario" and k not in TABLE_COLUMNS]
         columns = first + [k for k in TABLE_COLUMNS if k in out]
     return {k: out[k] for k in columns}
 
 
-def _concat(parts: list[dict]) -> dict:
-    keys = list(parts[0])
-    return {k: np.concatenate([np.asarray(p[k]) for p in parts]) for k in keys}
+def _write_table(path: Path, cols: dict, fmt: str) -> Path:
+    return tables.write_table(path, cols, fmt, _STR_COLS)
 
 
 # --------------------------------------------------------------------------
 # the sweep
 # --------------------------------------------------------------------------
 
-@dataclass
-class SweepResult(st.ResultStatus):
+@dataclass(repr=False)
+class SweepResult(TableViews, st.ResultStatus):
     """Outcome of a sweep.
 
     Attributes
@@ -212,11 +192,11 @@ class SweepResult(st.ResultStatus):
     samples : int
     held_fraction : float
     held_interval : tuple of float
-        Wilson 95 % interval of the held fraction.
+        95 % interval of the held fraction (:attr:`interval`).
     crushed_fraction : float
         Fraction whose peak normal force exceeded ``object.max_normal_force``.
     crushed_interval : tuple of float
-        Its Wilson 95 % interval.
+        Its 95 % interval.
     quantiles : dict
         ``levels`` and the quantiles of ``slip`` (m), ``rotation`` (rad) and
         ``peak_normal_force`` (N) at those levels.
@@ -224,6 +204,8 @@ class SweepResult(st.ResultStatus):
         Where the manifest, chunks, ``results.*`` and ``summary.json`` are.
     computed_chunks, skipped_chunks : int
         Chunks run now and chunks found finished from an earlier run.
+    interval : str
+        ``"wilson"`` or ``"clopper-pearson"`` (:func:`proportion_interval`).
     """
     table: dict = field(repr=False)
     samples: int
@@ -239,13 +221,16 @@ class SweepResult(st.ResultStatus):
     computed_chunks: int
     skipped_chunks: int
     directory: Path | None = None
+    interval: str = "wilson"
     status: str = st.COMPLETED
+    display_fields = ("samples", "held_fraction", "held_interval", "keys")
 
     @property
     def message(self) -> str:
         """One line: the held fraction with its interval."""
         lo, hi = self.held_interval
-        return (f"held {self.held_fraction:.4g} of {self.samples} scenarios (95 % interval {lo:.4g} to {hi:.4g}); "
+        return (f"held {self.held_fraction:.4g} of {self.samples} scenarios (95 % {self.interval} interval {lo:.4g} "
+                f"to {hi:.4g}); "
                 f"{self.computed_chunks} chunks computed, {self.skipped_chunks} resumed")
 
     def summary(self) -> dict:
@@ -255,7 +240,7 @@ class SweepResult(st.ResultStatus):
             "status": self.status, "message": self.message, "samples": self.samples, "held": int(np.sum(t["held"])), "held_fraction": self.held_fraction,
             "held_interval": list(self.held_interval), "crushed": int(np.sum(t["crushed"])),
             "crushed_fraction": self.crushed_fraction, "crushed_interval": list(self.crushed_interval),
-            "confidence": 0.95, "quantiles": self.quantiles,
+            "confidence": 0.95, "interval": self.interval, "quantiles": self.quantiles,
             "stopped": {c: int(np.sum(t["stopped"] == c)) for c in ("slip", "rotation", "non-finite")},
             "mode": self.mode, "seed": self.seed, "keys": self.keys, "chunks": self.chunks,
             "computed_chunks": self.computed_chunks, "skipped_chunks": self.skipped_chunks,
@@ -263,74 +248,10 @@ class SweepResult(st.ResultStatus):
         }
 
 
-def _ignore_sigint():  # worker processes: Ctrl-C is the parent's to handle
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _connect(scheduler, timeout: float):
-    try:
-        from distributed import Client
-    except ImportError:
-        raise DesignError(f"scheduler = {scheduler!s}: needs dask.distributed; install it with "
-                          "pip install 'safegrasp[cluster]'") from None
-    if isinstance(scheduler, Client):
-        return scheduler, False
-    try:
-        return Client(scheduler, timeout=timeout, set_as_default=False), True
-    except (OSError, TimeoutError) as e:
-        first = (str(e).strip().splitlines() or [type(e).__name__])[0]
-        raise DesignError(f"scheduler = {scheduler}: cannot connect to a dask scheduler ({first})") from None
-
-
-def _executed(design, todo, chunk, workers, scheduler, timeout):
-    """Yield ``(index, columns)`` of the chunks in ``todo`` as they finish.
-
-    ``chunk(i)`` gives ``(scenarios, first)`` of chunk ``i``.
-    """
-    if scheduler is not None:
-        client, own = _connect(scheduler, timeout)
-        from distributed import as_completed as dask_completed
-        futs = {}
-        try:
-            for i in todo:
-                futs[client.submit(run_chunk, design, *chunk(i), False, pure=False)] = i
-            for f in dask_completed(list(futs), loop=client.loop):
-                yield futs[f], f.result()
-        finally:
-            client.cancel(list(futs))
-            if own:
-                client.close()
-        return
-    if workers == 0 or not todo:
-        for i in todo:
-            yield i, run_chunk(design, *chunk(i), parallel=True)
-        return
-    ex = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_ignore_sigint)
-    try:
-        futs = {ex.submit(run_chunk, design, *chunk(i), False): i for i in todo}
-        for f in as_completed(futs):
-            try:
-                cols = f.result()
-            except BrokenProcessPool as e:
-                raise SolverError(f"sweep: a worker process died ({e}); when calling sweep() from a script, "
-                                  "guard it with if __name__ == '__main__'", status="worker_died") from None
-            yield futs[f], cols
-    except BaseException:
-        stop = getattr(ex, "terminate_workers", None)  # Python >= 3.14
-        if stop is not None:
-            stop()
-        else:
-            for p in list(getattr(ex, "_processes", {}).values()):
-                p.terminate()
-        ex.shutdown(wait=False, cancel_futures=True)
-        raise
-    ex.shutdown(wait=True)
-
-
 def sweep(design: Design, samples: int | None = None, seed: int = 0, grid=None, *, chunk_size: int = DEFAULT_CHUNK,
           workers: int | None = None, scheduler=None, directory: str | Path | None = None, fmt: str = "auto",
-          progress: bool | None = None, on_chunk=None, timeout: float = 10.0) -> SweepResult:
+          progress: bool | None = None, on_chunk=None, timeout: float = 10.0, interval: str = "wilson",
+          force: bool = False) -> SweepResult:
     """Run a Monte Carlo or grid sweep of exact simulations.
 
     Parameters
@@ -357,13 +278,27 @@ def sweep(design: Design, samples: int | None = None, seed: int = 0, grid=None, 
     directory : path, optional
         Write ``manifest.json``, ``chunks/``, ``results.parquet|csv`` and
         ``summary.json`` here, and resume from it.  Without it nothing is
-        written.
+        written.  It must be new, empty or a sweep directory
+        (:func:`check_directory`, checked before any work).
     fmt : {"auto", "parquet", "csv"}
         Table format; ``auto`` is Parquet when pyarrow is installed.
     progress : bool, optional
         Progress bar on stderr (default: when stderr is a terminal).
     on_chunk : callable, optional
         ``on_chunk(index, columns)`` after each chunk is finished (and written).
+    timeout : float
+        Seconds to wait for a dask scheduler.
+    interval : {"wilson", "clopper-pearson"}
+        The 95 % interval of the held and crushed fractions
+        (:func:`proportion_interval`).
+    force : bool
+        Also write into a directory that holds files a sweep did not write
+        (files named like the sweep's are replaced, nothing else is touched).
+
+    A sweep keeps one summary row per scenario and no per-step histories
+    (the batch kernel records none): that is its summary-only mode.  The
+    memory the scenarios and the table need (about 1.5 kB per scenario) is
+    estimated first, and a sweep that will not fit is refused.
 
     Returns
     -------
@@ -373,10 +308,13 @@ def sweep(design: Design, samples: int | None = None, seed: int = 0, grid=None, 
     ------
     DesignError
         Bad arguments, a scenario value the design does not allow, a
-        directory holding a sweep with other arguments, or an unreachable
-        scheduler.
+        directory refused by :func:`check_directory` or holding a sweep with
+        other arguments, a sweep that will not fit in memory, or an
+        unreachable scheduler.
     """
-    _check_arguments(samples, grid, chunk_size, workers, fmt)
+    _check_arguments(samples, grid, chunk_size, workers, fmt, interval)
+    store = check_directory(directory, force) if directory is not None else None
+    d = None if store is None else store.path
     mode, gridspec, scen, seed = _scenarios(design, samples, seed, grid)
     n = len(next(iter(scen.values())))
     # every scenario's noise stream from its global number: the same on any number of workers or chunks
@@ -389,15 +327,14 @@ def sweep(design: Design, samples: int | None = None, seed: int = 0, grid=None, 
         s = slice(i * chunk_size, min(n, (i + 1) * chunk_size))
         return {k: v[s] for k, v in scen.items()}, i * chunk_size
 
-    fmt = ("parquet" if _have_pyarrow() else "csv") if fmt == "auto" else fmt
-    d = Path(directory) if directory is not None else None
+    fmt = ("parquet" if tables.have_pyarrow() else "csv") if fmt == "auto" else fmt
     parts: dict[int, dict] = {}
     if d is not None:
         args = json.loads(json.dumps({"design": design.values, "mode": mode, "samples": samples, "seed": seed,
                                       "grid": gridspec, "chunk_size": int(chunk_size)}))
-        fmt = _open_directory(d, args, fmt, {"samples": n, "chunks": n_chunks, "keys": list(scen),
-                                             "design_name": design.name})
-        parts = _finished_chunks(d, fmt, n_chunks, chunk)
+        fmt = store.open(args, fmt, {"samples": n, "chunks": n_chunks, "keys": list(scen), "design_name": design.name})
+        parts = store.finished(n_chunks, fmt, read_table,
+                               lambda i, cols: all(np.array_equal(cols[k], v) for k, v in chunk(i)[0].items()))
     skipped = len(parts)
     todo = [i for i in range(n_chunks) if i not in parts]
     with Progress(n, f"sweep {design.name}", enabled=progress) as bar:
@@ -405,23 +342,27 @@ def sweep(design: Design, samples: int | None = None, seed: int = 0, grid=None, 
             bar.update(sum(len(p["scenario"]) for p in parts.values()), note=f"{skipped} chunks resumed")
         w = (os.cpu_count() or 1) if workers is None else int(workers)
         # closing(): an exception here (an interrupt) stops the workers at once, not at garbage collection
-        with closing(_executed(design, todo, chunk, w, scheduler, timeout)) as finished:
+        tasks = run_tasks(run_chunk, todo, lambda i: (design, *chunk(i), False), workers=w, scheduler=scheduler,
+                          timeout=timeout, inline=lambda i: run_chunk(design, *chunk(i), parallel=True))
+        with closing(tasks) as finished:
             for i, cols in finished:
                 if d is not None:
-                    _write_table(d / "chunks" / f"chunk-{i:05d}.{fmt}", cols, fmt)
+                    _write_table(store.chunk_path(i, fmt), cols, fmt)
                 parts[i] = cols
                 bar.update(len(cols["scenario"]))
                 if on_chunk is not None:
                     on_chunk(i, cols)
-    table = _concat([parts[i] for i in range(n_chunks)])
-    res = _result(table, list(scen), mode, seed, n_chunks, len(todo), skipped, d)
+    table = tables.concat_tables([parts[i] for i in range(n_chunks)])
+    res = _result(table, list(scen), mode, seed, n_chunks, len(todo), skipped, d, interval)
     if d is not None:
         _write_table(d / f"results.{fmt}", table, fmt)
         atomic_write_json(d / "summary.json", res.summary())
     return res
 
 
-def _check_arguments(samples, grid, chunk_size, workers, fmt):
+def _check_arguments(samples, grid, chunk_size, workers, fmt, interval):
+    if interval not in INTERVALS:
+        raise DesignError(f'interval = "{interval}": must be "wilson" or "clopper-pearson"')
     if (samples is None) == (not grid):
         raise DesignError("sweep: give either samples (Monte Carlo over [uncertainty]) or a grid, not both")
     if not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
@@ -430,60 +371,56 @@ def _check_arguments(samples, grid, chunk_size, workers, fmt):
         raise DesignError(f"workers = {workers}: must be a whole number >= 0")
     if fmt not in ("auto", "parquet", "csv"):
         raise DesignError(f'fmt = "{fmt}": must be "auto", "parquet" or "csv"')
-    if fmt == "parquet" and not _have_pyarrow():
+    if fmt == "parquet" and not tables.have_pyarrow():
         raise DesignError("fmt = \"parquet\": needs pyarrow; install it with pip install 'safegrasp[parquet]'")
 
 
 def _scenarios(design, samples, seed, grid):
-    """``(mode, grid spec, scenario columns, seed)``: Monte Carlo draws or the Cartesian grid."""
+    """``(mode, grid spec, scenario columns, seed)``: Monte Carlo draws or the Cartesian grid.
+
+    The memory of the sweep is checked before anything is drawn (:func:`_check_memory`).
+    """
     if samples is not None:
+        if isinstance(samples, (int, np.integer)) and samples >= 1:
+            _check_memory("samples", int(samples), len(design.uncertainty.ranges()))
         return "monte_carlo", None, monte_carlo_scenarios(design, samples, int(seed)), seed
     gridspec = [parse_grid(g) if isinstance(g, str) else (str(g[0]), float(g[1]), float(g[2]), int(g[3]))
                 for g in grid]
+    _check_memory("grid", math.prod(g[3] for g in gridspec), len(gridspec))
     return "grid", gridspec, grid_scenarios(gridspec), None
 
 
-def _open_directory(d: Path, args: dict, fmt: str, info: dict) -> str:
-    """Check or write the manifest of a sweep directory; returns the table format of its chunks."""
-    man = d / "manifest.json"
-    if not man.exists():
-        atomic_write_json(man, {"safegrasp_sweep": 1, "safegrasp_version": __version__, "arguments": args,
-                                "format": fmt, **info})
-        return fmt
-    old = json.loads(man.read_text(encoding="utf-8"))
-    if old.get("arguments") != args:
-        diff = [k for k in args if old.get("arguments", {}).get(k) != args[k]]
-        raise DesignError(f"directory = {d}: holds a sweep with other arguments ({', '.join(diff)}); "
-                          "rerun with the same arguments to resume, or choose another -o DIR")
-    fmt = old.get("format", fmt)
-    if fmt == "parquet" and not _have_pyarrow():
-        raise DesignError(f"directory = {d}: its chunks are Parquet and pyarrow is not installed "
-                          "(pip install 'safegrasp[parquet]')")
-    return fmt
+def _check_memory(key: str, n: int, n_keys: int) -> None:
+    """Refuse (one line) a sweep whose scenarios and summary table will not fit in the available memory.
+
+    Per scenario: its values (and noise seed), and the table row three
+    times over (the finished chunks, the joined table, its Parquet copy).
+    """
+    row = tables.table_bytes_per_row(1 + n_keys + 1 + len(TABLE_COLUMNS), len(_STR_COLS))
+    check_fits(float(n) * (8 * (n_keys + 1) + 3 * row), key, n,
+               f"a sweep of {n} scenarios (one summary row each; a sweep keeps no histories)",
+               "run fewer scenarios, or split the sweep into several (other seeds or grid ranges, each with "
+               "its own -o DIR)")
 
 
-def _finished_chunks(d: Path, fmt: str, n_chunks: int, chunk) -> dict:
-    """The chunks an earlier run finished (readable and holding exactly the scenarios of that chunk)."""
-    parts = {}
-    for i in range(n_chunks):
-        p = d / "chunks" / f"chunk-{i:05d}.{fmt}"
-        if p.exists():
-            try:
-                cols = read_table(p)
-                want = chunk(i)[0]
-                if all(np.array_equal(cols[k], want[k]) for k in want):
-                    parts[i] = cols
-            except Exception:  # unreadable (not ours): compute it again
-                pass
-    return parts
+def check_directory(directory, force: bool = False, option: str = "directory =") -> ChunkStore:
+    """Check a sweep directory before any work (:class:`safegrasp.util.chunkstore.ChunkStore`).
+
+    Accepted: a new or empty directory, or one with a readable sweep
+    ``manifest.json`` (a sweep to resume).  Refused (:class:`DesignError`,
+    one line): a path that is not a directory, a directory with other files
+    (unless ``force``), and a damaged ``manifest.json`` (with how to recover).
+    """
+    return ChunkStore(directory, "safegrasp_sweep", force=force, option=option, version=__version__)
 
 
-def _result(table, keys, mode, seed, n_chunks, computed, skipped, d) -> SweepResult:
+def _result(table, keys, mode, seed, n_chunks, computed, skipped, d, interval) -> SweepResult:
     n = len(table["scenario"])
     k = int(np.sum(table["held"]))
     kc = int(np.sum(table["crushed"]))
-    return SweepResult(table=table, samples=n, held_fraction=k / n, held_interval=wilson_interval(k, n),
-                       crushed_fraction=kc / n, crushed_interval=wilson_interval(kc, n),
+    ci = lambda x: proportion_interval(x, n, 0.95, interval)  # noqa: E731
+    return SweepResult(table=table, samples=n, held_fraction=k / n, held_interval=ci(k),
+                       crushed_fraction=kc / n, crushed_interval=ci(kc), interval=interval,
                        quantiles={"levels": list(QUANTILE_LEVELS), "slip": _quantiles(table["slip"]),
                                   "rotation": _quantiles(table["rotation"]),
                                   "peak_normal_force": _quantiles(table["peak_normal_force"])},

@@ -38,14 +38,18 @@ from ..linear.force_loop import max_k_N
 from ..physics.closed_form import settled_force
 from ..physics.contact import n_min
 from ..physics.controllers import PAPER_GAINS
+from ..physics.preview import holding_factor
+from ..physics.sensing import noise_stream_seed
 
-__all__ = ["SCENARIO_KEYS", "GAINS", "scenario_set", "validation_scenarios", "lower_bounds", "heuristic_starts",
+__all__ = ["SCENARIO_KEYS", "GAINS", "TUNABLE", "with_seeds", "scenario_set", "validation_scenarios", "lower_bounds", "heuristic_starts",
            "TuningSetup", "prepare"]
 
 #: The keys of a scenario (the uncertain parameters the tuner varies).
 SCENARIO_KEYS = ("object.mass", "object.inertia", "object.com_offset", "contact.friction", "contact.stiffness")
 #: The tuned gains, in the order of the tuner's variables.
 GAINS = ("k_N", "k_mu", "v")
+#: The controller kinds the tuner tunes.
+TUNABLE = ("force", "limit_surface", "preview")
 
 
 def _ranges(design: Design) -> dict:
@@ -67,40 +71,63 @@ def scenario_set(design: Design, n_random: int = 0, seed: int = 0) -> list[dict]
     centre = {**fixed, **{k: 0.5 * (v[0] + v[1]) for k, v in varied.items()}}
     if centre not in out:
         out.append(centre)
-    out += _draws(design, n_random, np.random.SeedSequence(seed).spawn(2)[0]) if n_random else []
+    out = with_seeds(design, out, 0)
+    out += _draws(design, n_random, np.random.SeedSequence(seed).spawn(2)[0], 1) if n_random else []
     return out
 
 
 def validation_scenarios(design: Design, n: int = 200, seed: int = 0) -> list[dict]:
     """``n`` seeded uniform draws from the box, independent of the tuning draws of the same seed."""
-    return _draws(design, n, np.random.SeedSequence(seed).spawn(2)[1])
+    return _draws(design, n, np.random.SeedSequence(seed).spawn(2)[1], 2)
 
 
-def _draws(design: Design, n: int, ss) -> list[dict]:
+def _draws(design: Design, n: int, ss, stream: int = 0) -> list[dict]:
+    """``n`` uniform draws, drawn row by row so that the first ``k`` draws are the same for any ``n >= k``.
+
+    With a noisy sensor each draw gets its own noise realisation,
+    ``sensor.seed = noise_stream_seed(sensor.seed + stream, i)``.
+    """
     rng_ = _ranges(design)
-    if not rng_:
-        return [{} for _ in range(min(n, 1))]
-    g = np.random.default_rng(ss)
-    cols = {k: g.uniform(v[0], v[1], n) for k, v in rng_.items()}
-    return [{k: float(cols[k][i]) for k in cols} for i in range(n)]
+    out = [{} for _ in range(min(n, 1))] if not rng_ else None
+    if out is None:
+        keys = list(rng_)
+        lo = np.array([rng_[k][0] for k in keys])
+        hi = np.array([rng_[k][1] for k in keys])
+        u = np.random.default_rng(ss).random((n, len(keys)))
+        x = lo + u * (hi - lo)
+        out = [{k: float(x[i, j]) for j, k in enumerate(keys)} for i in range(n)]
+    return with_seeds(design, out, stream)
+
+
+def with_seeds(design: Design, scenarios: list[dict], stream: int) -> list[dict]:
+    """The scenarios with a fixed noise realisation each (``sensor.seed``) when the sensor is noisy."""
+    if not design.sensor.noisy:
+        return scenarios
+    base = design.sensor.seed + stream
+    return [{**sc, "sensor.seed": noise_stream_seed(base, i)} for i, sc in enumerate(scenarios)]
 
 
 def lower_bounds(design: Design, scenarios: list[dict]) -> tuple[np.ndarray, list[str]]:
     """Each scenario's trajectory lower bound on the time-mean normal force per jaw (N).
 
-    Returns the bounds and notes (e.g. a scenario for which no rate-limited
-    grip can stay in stick: its pointwise requirement is used instead).
+    The pointwise requirement is ``N_req(F_k, c*F_k) = (|F_k|/mu)*f(c)`` with
+    ``F_k = m*(g + a_k)/2`` and ``f(c) = 2|c|/b + sqrt(1 + 4c^2/b^2)``: the
+    requirement of a unit object, computed once for the design's motion, scaled
+    by ``m*f(c)/mu`` per scenario.  Returns the bounds and notes (e.g. a
+    scenario for which no rate-limited grip can stay in stick: its pointwise
+    requirement is used instead).
     """
     nom = design.scalar_nominal
-    dt = design.sim.dt
+    dt, b = design.sim.dt, design.contact.width
     vmax = design.actuator.max_speed
     N0 = design.actuator.initial_normal_force
+    _, unit, _ = requirement(design, {"object.mass": 1.0, "object.com_offset": 0.0, "contact.friction": 1.0},
+                             "exclude")
     out, notes = [], []
     for i, sc in enumerate(scenarios):
         v = dict(nom)
         v.update(sc)
-        _, r, _ = requirement(design, {k: v[k] for k in ("object.mass", "object.com_offset", "contact.friction")},
-                              "exclude")
+        r = unit * (v["object.mass"] / v["contact.friction"] * holding_factor(v["object.com_offset"], b))
         rate = None if vmax is None else v["contact.stiffness"] * vmax
         try:
             E = least_envelope(r, rate, dt, N0)
@@ -160,9 +187,13 @@ class TuningSetup:
 def _design_to_tune(design: Design, controller: str | None, rate: float | None) -> Design:
     """The design with the controller kind and rate to tune (the paper's gains where it has none)."""
     kind = controller or design.controller.kind
-    if kind not in ("force", "limit_surface"):
-        raise DesignError(f'controller = "{kind}": tuning needs a feedback law, "force" or "limit_surface"')
+    if kind not in TUNABLE:
+        raise DesignError(f'controller = "{kind}": tuning needs a feedback law, "force", "limit_surface" or '
+                          '"preview"')
     over = {"controller.kind": kind}
+    if kind == "preview" and design.controller.horizon is None:
+        raise DesignError('controller.horizon = (missing): required to tune the "preview" law (its look-ahead '
+                          "over the planned motion, s)")
     if rate is not None:
         over["controller.rate"] = float(rate)
     for k in GAINS:   # a "constant" design has no gains yet: start from the paper's
@@ -197,6 +228,27 @@ def _stability_limit(d: Design, scenarios: list[dict], lo, hi) -> float:
     return kN_lim
 
 
+def _check_crush_limit(d: Design, scenarios: list[dict]) -> None:
+    """Refuse (``SolverError``, infeasible) a crush limit below the no-slip requirement of a tuning scenario."""
+    limit = d.object.max_normal_force
+    if limit is None:
+        return
+    nom = d.scalar_nominal
+    for sc in scenarios:
+        v = {**nom, **sc}
+        t, r, _ = requirement(d, {k: v[k] for k in ("object.mass", "object.com_offset", "contact.friction")},
+                              "exclude")
+        over = np.flatnonzero(r > limit)
+        if over.size:
+            j = int(over[0])   # where it first exceeds the limit; by how much at most
+            k = int(over[np.argmax(r[over])])
+            where = ", ".join(f"{k.split('.')[1]} = {v[k]:g}" for k in ("object.mass", "object.com_offset",
+                                                                      "contact.friction"))
+            raise SolverError(f"infeasible: object.max_normal_force = {limit:g} N lies below the force the motion "
+                              f"needs: from t = {t[j]:.6g} s N_req reaches {r[k]:.6g} N for the scenario {where} "
+                              f"({r[k] - limit:.4g} N above the limit)", status=st.INFEASIBLE)
+
+
 def _paper_gains(d: Design, notes: list) -> dict:
     """The paper's gains as validated: ``v`` capped by ``actuator.max_speed`` (with a note)."""
     paper_g = dict(PAPER_GAINS)
@@ -208,8 +260,9 @@ def _paper_gains(d: Design, notes: list) -> dict:
     return paper_g
 
 
-def _log_box(x):
-    return np.array([math.log(x[0]), x[1], math.log(x[2])])
+def _log_box(x, inward: float = 0.0):
+    """``(log k_N, k_mu, log v)``; ``inward`` pulls the logs in so that ``exp`` cannot round past the range."""
+    return np.array([math.log(x[0]) + inward, x[1], math.log(x[2]) + inward])
 
 
 def prepare(design: Design, controller: str | None, rate: float | None, scenarios: int, seed: int,
@@ -221,16 +274,23 @@ def prepare(design: Design, controller: str | None, rate: float | None, scenario
     :class:`~safegrasp.errors.SolverError` (``status="infeasible"``) when the
     stability margin leaves no ``k_N`` in the range.
     """
+    if int(n_validation) < 200:
+        raise DesignError(f"validation_scenarios = {n_validation}: must be at least 200 (random scenarios of "
+                          "[uncertainty] the tuned gains are validated on in the exact simulator)")
     d = _design_to_tune(design, controller, rate)
     lo, hi = _gain_ranges(d)
     scen = scenario_set(d, scenarios, seed)
-    val_scen = validation_scenarios(d, max(int(n_validation), 200), seed)
+    val_scen = validation_scenarios(d, int(n_validation), seed)
     if not d.uncertainty.ranges():
         val_scen = val_scen[:1]
+    _check_crush_limit(d, scen)
     kN_lim = _stability_limit(d, scen + val_scen, lo, hi)   # stability: k_N <= K/k for every stiffness
     lb_all, notes = lower_bounds(d, scen + val_scen)
-    starts = [dict(PAPER_GAINS)] + heuristic_starts(d, scen, lo, hi)
-    return TuningSetup(design=d, lo=lo, hi=hi, zlo=_log_box(lo), zhi=_log_box(hi), k_N_limit=kN_lim,
+    starts = [dict(PAPER_GAINS)] + (heuristic_starts(d, scen, lo, hi) if d.controller.kind != "preview" else
+                                     [{"k_N": math.sqrt(lo[0] * hi[0]), "k_mu": lo[1] + 0.02 * (hi[1] - lo[1]),
+                                       "v": lo[2]}])
+    starts = [{k: float(np.clip(g[k], lo[j], hi[j])) for j, k in enumerate(GAINS)} for g in starts]
+    return TuningSetup(design=d, lo=lo, hi=hi, zlo=_log_box(lo, 1e-12), zhi=_log_box(hi, -1e-12), k_N_limit=kN_lim,
                        scenarios=scen, bounds=lb_all[:len(scen)], val_scenarios=val_scen,
                        val_bounds=lb_all[len(scen):], starts=starts[:max(1, n_starts)],
                        paper_gains=_paper_gains(d, notes), notes=notes, n_random=scenarios, seed=seed)

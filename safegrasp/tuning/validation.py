@@ -15,6 +15,7 @@ import numpy as np
 from .. import status as st
 from ..design.design import Design
 from ..simulation.batch import simulate_batch
+from ..util.display import Display
 from ..util.io import finite_or_none
 from .scenarios import SCENARIO_KEYS
 
@@ -35,10 +36,12 @@ class Validation(st.ResultStatus):
     mean_ratio : float
         Mean over scenarios of (time-mean normal force) / (lower bound).
     violations : int
-        Scenarios that break a constraint: not held, ``|slip| > slip_tol``
-        or ``|rotation| > rot_tol``.
-    held, slip, rotation, mean_force, ratio : ndarray
-        Per scenario.
+        Scenarios that break a constraint: not held, ``|slip| > slip_tol``,
+        ``|rotation| > rot_tol`` or crushed (peak ``N > object.max_normal_force``).
+    held, slip, rotation, mean_force, ratio, peak_force : ndarray
+        Per scenario (``peak_force`` in N).
+    crush_limit : float or None
+        ``object.max_normal_force`` (N).
     status : str
         :data:`~safegrasp.status.COMPLETED`: every simulation ran (whether the
         gains pass is :attr:`ok`).
@@ -61,7 +64,14 @@ class Validation(st.ResultStatus):
     mean_force: np.ndarray = field(repr=False)
     ratio: np.ndarray = field(repr=False)
     max_abs_slip: np.ndarray = field(repr=False)
+    peak_force: np.ndarray = field(repr=False, default=None)
+    crush_limit: float | None = None
     status: str = st.COMPLETED
+
+    @property
+    def crushed(self) -> int:
+        """Scenarios whose peak normal force exceeded the crush limit."""
+        return 0 if self.crush_limit is None else int(np.sum(self.peak_force > self.crush_limit))
 
     @property
     def ok(self) -> bool:
@@ -77,9 +87,11 @@ class Validation(st.ResultStatus):
 
     def violation(self) -> np.ndarray:
         """Per-scenario constraint violation, 0 where all constraints hold (not held counts 1)."""
-        return np.maximum.reduce([np.where(self.held, 0.0, 1.0),
-                                  np.maximum(np.abs(self.slip) / self.slip_tol - 1.0, 0.0),
-                                  np.maximum(np.abs(self.rotation) / self.rot_tol - 1.0, 0.0)])
+        parts = [np.where(self.held, 0.0, 1.0), np.maximum(np.abs(self.slip) / self.slip_tol - 1.0, 0.0),
+                 np.maximum(np.abs(self.rotation) / self.rot_tol - 1.0, 0.0)]
+        if self.crush_limit is not None:
+            parts.append(np.maximum(self.peak_force / self.crush_limit - 1.0, 0.0))
+        return np.maximum.reduce(parts)
 
     def summary(self) -> dict:
         return {"message": self.message, "scenarios": int(self.scenarios), "held_fraction": float(self.held_fraction),
@@ -87,7 +99,11 @@ class Validation(st.ResultStatus):
                 "mean_ratio": float(self.mean_ratio), "violations": int(self.violations),
                 "worst_max_slip": float(np.max(self.max_abs_slip)) if self.max_abs_slip.size else 0.0,
                 "mean_force_min": float(np.min(self.mean_force)), "mean_force_max": float(np.max(self.mean_force)),
-                "ratio_max": float(np.max(self.ratio))}
+                "ratio_max": float(np.max(self.ratio)), "crushed": self.crushed,
+                "crush_limit": self.crush_limit,
+                "peak_force_max": float(np.max(self.peak_force)) if self.peak_force.size else 0.0,
+                "peak_over_bound_max": float(np.max(self.peak_force / (self.mean_force / self.ratio)))
+                if self.peak_force.size else 0.0}
 
 
 def validate(design: Design, gains: dict, scenarios: list[dict], bounds: np.ndarray,
@@ -95,6 +111,9 @@ def validate(design: Design, gains: dict, scenarios: list[dict], bounds: np.ndar
     """Simulate ``gains`` (``{"k_N", "k_mu", "v"}``) exactly on every scenario and score them."""
     cols = {k: np.array([sc.get(k, design.scalar_nominal[k]) for sc in scenarios], dtype=float)
             for k in SCENARIO_KEYS if any(k in sc for sc in scenarios)}
+    if any("sensor.seed" in sc for sc in scenarios):
+        cols["sensor.seed"] = np.array([int(sc.get("sensor.seed", design.sensor.seed)) for sc in scenarios],
+                                       dtype=np.int64)
     for k in ("k_N", "k_mu", "v"):
         cols[f"controller.{k}"] = float(gains[k])
     if not any(np.ndim(v) for v in cols.values()):
@@ -104,13 +123,17 @@ def validate(design: Design, gains: dict, scenarios: list[dict], bounds: np.ndar
     slip, rot = np.asarray(res.slip), np.asarray(res.rotation)
     meanN = np.asarray(res.mean_normal_force)
     ratio = meanN / bounds
+    peak = np.asarray(res.peak_normal_force)
+    crush = design.object.max_normal_force
     ok = held & (np.abs(slip) <= slip_tol) & (np.abs(rot) <= rot_tol)
+    if crush is not None:
+        ok &= peak <= crush
     finite = lambda a: float(np.max(np.abs(a))) if a.size else 0.0  # noqa: E731
     return Validation(scenarios=len(scenarios), held_fraction=float(held.mean()), worst_slip=finite(slip),
                       worst_rotation=finite(rot), mean_ratio=float(np.mean(ratio)),
                       violations=int((~ok).sum()), slip_tol=slip_tol, rot_tol=rot_tol, held=held, slip=slip,
                       rotation=rot, mean_force=meanN, ratio=ratio,
-                      max_abs_slip=np.asarray(res.max_abs_slip))
+                      max_abs_slip=np.asarray(res.max_abs_slip), peak_force=peak, crush_limit=crush)
 
 
 def merge(a: Validation, b: Validation) -> Validation:
@@ -118,15 +141,19 @@ def merge(a: Validation, b: Validation) -> Validation:
     cat = lambda x, y: np.concatenate([x, y])  # noqa: E731
     held, slip, rot = cat(a.held, b.held), cat(a.slip, b.slip), cat(a.rotation, b.rotation)
     ratio, meanN = cat(a.ratio, b.ratio), cat(a.mean_force, b.mean_force)
+    peak = cat(a.peak_force, b.peak_force)
     ok = held & (np.abs(slip) <= a.slip_tol) & (np.abs(rot) <= a.rot_tol)
+    if a.crush_limit is not None:
+        ok &= peak <= a.crush_limit
     return Validation(scenarios=held.size, held_fraction=float(held.mean()), worst_slip=float(np.max(np.abs(slip))),
                       worst_rotation=float(np.max(np.abs(rot))), mean_ratio=float(np.mean(ratio)),
                       violations=int((~ok).sum()), slip_tol=a.slip_tol, rot_tol=a.rot_tol, held=held, slip=slip,
-                      rotation=rot, mean_force=meanN, ratio=ratio, max_abs_slip=cat(a.max_abs_slip, b.max_abs_slip))
+                      rotation=rot, mean_force=meanN, ratio=ratio, max_abs_slip=cat(a.max_abs_slip, b.max_abs_slip),
+                      peak_force=peak, crush_limit=a.crush_limit)
 
 
-@dataclass
-class TuningResult(st.ResultStatus):
+@dataclass(repr=False)
+class TuningResult(Display, st.ResultStatus):
     """Tuned gains and how they were found and validated.
 
     Attributes
@@ -178,6 +205,8 @@ class TuningResult(st.ResultStatus):
     status: str
     grid: dict
     notes: list = field(default_factory=list)
+    evaluations: int = 0
+    display_fields = ("gains", "objective_ratio", "controller")
 
     @property
     def message(self) -> str:
@@ -211,10 +240,11 @@ class TuningResult(st.ResultStatus):
                             "k_N_max_for_margin": finite_or_none(self.k_N_limit)},
             "stability": self.stability, "starts": self.starts, "rounds": self.rounds,
             "solve_time": float(self.solve_time), "status": self.status, "grid": self.grid, "notes": self.notes,
+            "evaluations": int(self.evaluations),
         }
 
     @property
     def iterations(self) -> int:
-        """IPOPT iterations over every start, continuation stage and round."""
+        """IPOPT iterations of the CasADi phase (the exact searches are counted in :attr:`evaluations`)."""
         recs = list(self.starts) + [r["solve"] for r in self.rounds]
-        return int(sum(s["iterations"] for rec in recs for s in rec["stages"]))
+        return int(sum(s["iterations"] for rec in recs for s in rec.get("stages", [])))

@@ -2,8 +2,10 @@
 
 Every file is written to a temporary file in the same directory, flushed
 and fsync'ed, then moved over the target with :func:`os.replace` (atomic on
-POSIX); a whole directory (a report) is built beside its target and swapped
-in at the end.
+POSIX).  Directories a command writes (``-o DIR``) are
+:class:`safegrasp.util.outdir.OutputDirectory`: built in a staging directory
+inside the target and moved in file by file, replacing only the files the
+command wrote before (never renaming or deleting a user's directory).
 """
 from __future__ import annotations
 
@@ -11,16 +13,14 @@ import io
 import json
 import math
 import os
-import shutil
 import tempfile
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
 __all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_json", "write_csv", "read_csv",
-           "atomic_directory", "jsonable", "finite_or_none"]
+           "jsonable", "finite_or_none"]
 
 
 def _umask() -> int:
@@ -102,31 +102,6 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
         except ValueError:
             out[name] = np.array(col)
     return out
-
-
-@contextmanager
-def atomic_directory(target: str | Path) -> Iterator[Path]:
-    """Build a directory beside ``target`` and swap it in only if the block succeeds.
-
-    On an exception the previous ``target`` is left untouched and the
-    half-built directory is removed.
-    """
-    t = Path(target)
-    t.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{t.name}.", suffix=".tmp", dir=t.parent))
-    os.chmod(tmp, 0o777 & ~_umask())
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    old = None
-    if t.exists():
-        old = t.parent / f".{t.name}.old.{os.getpid()}"
-        os.replace(t, old)
-    os.replace(tmp, t)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 def finite_or_none(x):

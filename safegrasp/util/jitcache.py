@@ -17,7 +17,8 @@ from pathlib import Path
 __all__ = ["refresh", "fingerprint", "JIT_MODULES"]
 
 #: Modules of the package that hold cached numba functions.
-JIT_MODULES = ("physics/contact.py", "physics/estimators.py", "physics/controllers.py", "physics/drive.py",
+JIT_MODULES = ("physics/contact.py", "physics/estimators.py", "physics/preview.py", "physics/controllers.py",
+               "physics/drive.py",
                "physics/sensing.py", "simulation/kernel.py", "simulation/batch.py")
 
 _PACKAGE = Path(__file__).resolve().parents[1]

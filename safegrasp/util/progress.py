@@ -1,78 +1,92 @@
-"""A small progress bar on stderr, shown only on a terminal.
+"""Progress of long computations: a :mod:`tqdm` bar in a terminal, a widget in a notebook, else nothing.
 
-Long commands (``tune``, ``sweep``, ``report``) report progress through
-:class:`Progress`; when stderr is not a terminal (CI, pipes, ``--json``
-consumers) nothing is printed, so stdout stays one JSON object.
+Long commands (``tune``, ``sweep``, ``optimize``, ``critical``, ``report``)
+report progress through :class:`Progress`, a thin wrapper of
+``tqdm.auto.tqdm``: in a Jupyter kernel it is a widget (a text bar when
+``ipywidgets`` is missing), in a terminal a bar on stderr.  By default it is
+shown only when someone can see it -- stderr is a terminal, or the code runs
+in a notebook -- so CI logs, pipes and ``--json`` consumers get nothing and
+stdout stays one JSON object; ``enabled=False`` (what ``--quiet`` sets)
+turns it off everywhere.
 """
 from __future__ import annotations
 
 import sys
-import time
 
-__all__ = ["Progress"]
+from tqdm.auto import tqdm
+
+__all__ = ["Progress", "interactive"]
+
+
+def interactive(stream=None) -> bool:
+    """Whether progress would be seen: ``stream`` (default stderr) is a terminal, or a Jupyter kernel runs."""
+    stream = stream or sys.stderr
+    if getattr(stream, "isatty", None) is not None and stream.isatty():
+        return True
+    shell = getattr(sys.modules.get("IPython"), "get_ipython", lambda: None)()
+    return shell is not None and getattr(shell, "kernel", None) is not None
 
 
 class Progress:
-    """``with Progress(total, "tuning") as p: ... p.update(1)``.
+    """``with Progress(total, "tuning") as p: ... p.update(1, note="...")``.
 
     Parameters
     ----------
     total : int or None
-        Number of units (``None``: unknown, a counter is shown).
+        Number of units (``None``: unknown, a counter is shown).  Settable
+        while running (``p.total += 1`` when a round is added).
     label : str
         What is being done.
     enabled : bool or None
-        Force on/off; default: on when stderr is a terminal.
+        Force on or off; default (``None``): on when :func:`interactive`.
+    stream : file, optional
+        Where a terminal bar goes (default stderr).
     """
 
     def __init__(self, total: int | None, label: str = "", enabled: bool | None = None, stream=None):
-        self.total = total
         self.label = label
-        self.n = 0
         self.stream = stream or sys.stderr
-        self.enabled = (self.stream.isatty() if hasattr(self.stream, "isatty") else False) \
-            if enabled is None else enabled
-        self._t0 = time.perf_counter()
-        self._last = 0.0
+        self.enabled = interactive(self.stream) if enabled is None else bool(enabled)
         self.note = ""
+        self._bar = tqdm(total=total, desc=label, disable=not self.enabled, file=self.stream, leave=True,
+                         mininterval=0.1, dynamic_ncols=True, unit="step")
+        self._total = total
+        self._n = 0
 
-    def __enter__(self):
-        self._draw(force=True)
+    @property
+    def total(self) -> int | None:
+        """Number of units (None: unknown)."""
+        return self._total
+
+    @total.setter
+    def total(self, value: int | None) -> None:
+        self._total = value
+        if self.enabled:
+            self._bar.total = value
+            self._bar.refresh()
+
+    @property
+    def n(self) -> int:
+        """Units done so far."""
+        return self._n
+
+    def __enter__(self) -> "Progress":
         return self
 
-    def __exit__(self, *exc):
-        self._draw(force=True)
-        if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()
+    def __exit__(self, *exc) -> bool:
+        self.close()
         return False
 
-    def update(self, k: int = 1, note: str | None = None):
-        self.n += k
-        if note is not None:
-            self.note = note
-        self._draw()
+    def close(self) -> None:
+        """Finish the bar (kept on screen)."""
+        self._bar.close()
 
-    def _draw(self, force: bool = False):
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if not force and now - self._last < 0.1:
-            return
-        self._last = now
-        el = now - self._t0
-        if self.total:
-            frac = min(1.0, self.n / self.total)
-            width = 28
-            fill = int(round(frac * width))
-            eta = (el / frac - el) if frac > 0 else float("nan")
-            bar = "#" * fill + "-" * (width - fill)
-            txt = f"\r{self.label} [{bar}] {self.n}/{self.total} {el:5.1f}s"
-            if frac > 0 and frac < 1:
-                txt += f" eta {eta:4.0f}s"
-        else:
-            txt = f"\r{self.label} {self.n} {el:5.1f}s"
-        if self.note:
-            txt += f"  {self.note}"
-        self.stream.write(txt[:160].ljust(100))
-        self.stream.flush()
+    def update(self, k: int = 1, note: str | None = None) -> None:
+        """``k`` more units done; ``note`` (if given) is shown beside the bar until the next note."""
+        self._n += k
+        if note is not None and note != self.note:
+            self.note = note
+            if self.enabled:
+                self._bar.set_postfix_str(note[:60], refresh=k == 0)
+        if k and self.enabled:
+            self._bar.update(k)

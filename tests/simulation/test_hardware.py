@@ -107,6 +107,7 @@ def test_a_delay_of_d_samples_shifts_the_measurement_by_d_samples(delay_samples,
 
 def test_max_force_and_max_accel_are_never_exceeded():
     d = sg.load_design(GRIPPER, {"actuator.max_accel": 2.0, "actuator.max_force": 16.0, "controller.k_N": 0.03,
+                                 "actuator.initial_normal_force": 15.0,
                                  "controller.v": 0.05, "object.max_normal_force": 15.5})
     r = sg.simulate(d)
     assert np.max(r.N) <= 16.0 and np.isclose(np.max(r.N), 16.0)     # it does stall there

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .. import figures
+from ...plotting import figures
 from ...bounds.no_slip import no_slip_bound
 from ...bounds.slip_allowed import optimize_grasp
 from ...errors import SolverError
@@ -21,7 +21,7 @@ from ..variants import variants
 from .tuning import tuned_variant
 
 __all__ = ["section_bounds", "compute_bounds", "format_bounds", "BoundsData", "DesignBounds",
-           "controller_variants", "lower_bound", "slip_allowed"]
+           "controller_variants", "lower_bound", "slip_allowed", "mark_clipped_peaks"]
 
 
 def lower_bound(ctx, d):
@@ -130,11 +130,18 @@ def _design_bounds(ctx, d) -> DesignBounds:
     if failed:
         sa_json = {"status": sa.status, "message": str(sa)}
     else:
-        sa_json = None if sa is None else sa.summary()
+        sa_json = None if sa is None else _without_wall_time(sa.summary())
     rows, curves = _controller_rows(ctx, d, lb.mean_normal_force)
-    return DesignBounds(design=d, trajectory=lb.summary(), slip_allowed=sa_json, slip_allowed_failed=failed,
+    return DesignBounds(design=d, trajectory=_without_wall_time(lb.summary()), slip_allowed=sa_json,
+                        slip_allowed_failed=failed,
                         controllers=rows, curves=curves, bound_curve=(lb.t, lb.N),
                         slip_allowed_curve=None if (sa is None or failed) else (sa.t, sa.N))
+
+
+def _without_wall_time(summary: dict) -> dict:
+    """A solver summary without its wall times: the same inputs give the same report, byte for byte."""
+    return {k: (_without_wall_time(v) if isinstance(v, dict) else v) for k, v in summary.items()
+            if k not in ("solve_time", "seconds")}
 
 
 def compute_bounds(ctx) -> BoundsData:
@@ -150,13 +157,13 @@ def compute_bounds(ctx) -> BoundsData:
 def _bound_table(b: DesignBounds) -> Table:
     d, lb, sa = b.design, b.trajectory, b.slip_allowed
     rows = [["no-slip bound (cvxpy)", fmt(lb["mean_normal_force"], "N"), fmt(lb["peak_normal_force"], "N"),
-             lb["status"], fmt(lb["solve_time"], "s", 3)]]
+             lb["status"], fmt(lb["iterations"])]]
     if sa is not None and not b.slip_allowed_failed:
         rows.append([f"least force with |slip| <= {fmt(d.tuning.slip_tol * 1e3, 'mm', 3)}, |rotation| "
                      f"<= {fmt(d.tuning.rot_tol, 'rad', 3)} ({sa['taxels']} taxels)",
                      fmt(sa["mean_normal_force"], "N"), fmt(sa["peak_normal_force"], "N"), sa["status"],
-                     fmt(sa["solve_time"], "s", 3)])
-    return Table(["bound", "mean N", "peak N", "status", "solve time"], rows,
+                     fmt(sa["iterations"])])
+    return Table(["bound", "mean N", "peak N", "status", "iterations"], rows,
                  caption=f"Lower bounds for `{d.name}` (one jaw)")
 
 
@@ -175,9 +182,46 @@ def _design_blocks(ctx, b: DesignBounds) -> list:
           fmt(x["held"]), fmt(x["slip"], "mm", 3, 1e3), fmt(x["rotation"], "mrad", 3, 1e3)] for x in b.controllers],
         caption=f"Controllers on `{d.name}` against its no-slip bound ({fmt(LB, 'N')} mean)"))
     fig = figures.bounds_vs_controllers(d.name, *b.bound_curve, b.slip_allowed_curve, b.curves)
+    lines = [(figures.CONTROLLER_LABEL[k], t, N, figures.CONTROLLER_STYLE[k]["color"]) for k, t, N in b.curves]
+    if b.slip_allowed_curve is not None:
+        lines.append(("least force with bounded slip", *b.slip_allowed_curve, "black"))
+    clipped = mark_clipped_peaks(fig, lines)
+    note = ("" if not clipped else " The force axis is cut off for readability; the peaks above it are marked "
+            "with their values: " + "; ".join(clipped) + ".")
     blocks.append(ctx.figure(fig, f"bounds_{ctx.slug(d.name)}",
-                             f"`{d.name}`: normal force of each controller against the lower bounds."))
+                             f"`{d.name}`: normal force of each controller against the lower bounds.{note}"))
     return blocks
+
+
+def mark_clipped_peaks(fig, lines) -> list[str]:
+    """Mark every line whose peak lies above the figure's force axis, with its value and time.
+
+    ``lines``: ``(label, t (s), N (N), colour)``.  Each clipped peak gets a
+    triangle on the top edge and a label ``"<label>: peak X N at T ms (off
+    the axis)"``, and the legend moves below the axes to leave them room;
+    returns those labels (for the caption), nothing if none is clipped.
+    """
+    import numpy as np
+    ax = fig.axes[0]
+    top = ax.get_ylim()[1]
+    out = []
+    for label, t, N in ((lab, np.asarray(t, dtype=float), np.asarray(N, dtype=float)) for lab, t, N, _ in lines):
+        j = int(np.nanargmax(N)) if N.size else 0
+        if N.size and N[j] > top:
+            out.append((label, float(t[j]), float(N[j])))
+    colours = {lab: c for lab, _, _, c in lines}
+    if out and ax.get_legend() is not None:
+        handles, labels = ax.get_legend_handles_labels()
+        ax.get_legend().remove()
+        fig.legend(handles, labels, loc="outside lower center", ncols=3, frameon=False,
+                   fontsize=figures.STYLE["legend.fontsize"])
+    for i, (label, tj, Nj) in enumerate(out):
+        text = f"{label}: peak {Nj:.4g} N at {tj * 1e3:.4g} ms (off the axis)"
+        ax.plot([tj * 1e3], [top], marker="^", ms=6, color=colours[label], clip_on=False, zorder=5)
+        ax.annotate(text, xy=(tj * 1e3, top), xytext=(8, -12 - 11 * i), textcoords="offset points",
+                    fontsize=6.5, color=colours[label], ha="left", va="top", annotation_clip=False,
+                    arrowprops={"arrowstyle": "-", "color": colours[label], "lw": 0.6})
+    return [f"{label} {Nj:.4g} N at {tj * 1e3:.4g} ms" for label, tj, Nj in out]
 
 
 _INTRO = (

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import figures
+from ...plotting import figures
 from ...physics.contact import TRANSLATIONAL_SLIP, limit_moment
 from ..blocks import Finding, Note, Section, Table, Text, fmt
 from ..variants import claim_design, variants

@@ -14,14 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import figures
+from ...plotting import figures
 from ...errors import SimulationError, SolverError
 from ..blocks import Finding, Heading, Section, Table, Text, fmt
 from ..variants import (CONSTANT_FACTOR, claim_design, final_critical_mass, final_critical_offset, need, settled,
                         variants)
 
 __all__ = ["section_offsets", "compute_offsets", "format_offsets", "OffsetsData", "DesignOffsets",
-           "offset_grid"]
+           "offset_grid", "legend_with_critical_offsets"]
 
 
 def _nice_ceil(x: float) -> float:
@@ -218,6 +218,29 @@ def compute_offsets(ctx) -> OffsetsData:
     return OffsetsData(designs, critical, ref.name)
 
 
+def legend_with_critical_offsets(fig, critical: dict):
+    """The offset-study figure with one legend entry per controller's critical-offset lines.
+
+    The dashed vertical lines are drawn in each controller's colour; the
+    legend names them with their value (``"<law>: analytic critical offset
+    +-X mm"``), and says which controllers have none.  Returns ``fig``.
+    """
+    from matplotlib.lines import Line2D
+    ax = next((a for a in fig.axes if a.get_ylabel().startswith("final N")), fig.axes[0])
+    handles, labels = ax.get_legend_handles_labels()
+    for kind, cc in critical.items():
+        st = figures.CONTROLLER_STYLE.get(kind, figures.CONTROLLER_STYLE["force"])
+        lab = figures.CONTROLLER_LABEL.get(kind, kind)
+        handles.append(Line2D([], [], color=st["color"], lw=0.8, ls=(0, (4, 2)) if cc is not None else "none"))
+        labels.append(f"{lab}: analytic critical offset +-{cc * 1e3:.3g} mm" if cc is not None
+                      else f"{lab}: no critical offset (holds at every |c| < b/2)")
+    for leg in list(fig.legends):
+        leg.remove()
+    fig.legend(handles, labels, loc="outside lower center", ncol=2, frameon=False,
+               fontsize=figures.STYLE["legend.fontsize"])
+    return fig
+
+
 def _study_blocks(ctx, o: DesignOffsets) -> list:
     """Heading, offset-study figure, critical-offset table and the finite-run note of one design."""
     d, cgrid = o.design, o.c
@@ -231,8 +254,9 @@ def _study_blocks(ctx, o: DesignOffsets) -> list:
                      ", ".join(fmt(x, "mm", 3, 1e3) for x in v["held_beyond_critical"]) or "none"])
     nan = {k: {**v, **{q: [np.nan if s is None else s for s in v[q]]
                        for q in ("settle_time", "final_normal_force", "rotation")}} for k, v in o.curves.items()}
-    fig = figures.offset_study(f"{d.name}: CoM-offset study", nan,
-                               {k: v["critical_analytic"] for k, v in o.curves.items()}, o.n_min_curve)
+    crit = {k: v["critical_analytic"] for k, v in o.curves.items()}
+    fig = legend_with_critical_offsets(figures.offset_study(f"{d.name}: CoM-offset study", nan, crit, o.n_min_curve),
+                                       crit)
     return [Heading(d.name),
             ctx.figure(fig, f"offsets_{ctx.slug(d.name)}",
                        f"{d.name}: held or not, final normal force, final rotation and settle time against "

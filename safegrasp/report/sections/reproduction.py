@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import figures
+from ...plotting import figures
 from ...design.design import Design
 from ...design.motion import final_acceleration
 from ...physics.contact import MODES

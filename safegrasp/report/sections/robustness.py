@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import figures
+from ...plotting import figures
 from ...physics.contact import n_min
 from ...studies.critical import critical_value
 from ...studies.estimator_study import estimator_study

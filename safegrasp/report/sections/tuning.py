@@ -14,7 +14,7 @@ from __future__ import annotations
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
-from .. import figures
+from ...plotting import figures
 from ... import status as st
 from ...errors import SolverError
 from ...linear.force_loop import linear_analysis, rate_stability

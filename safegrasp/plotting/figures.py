@@ -1,4 +1,4 @@
-"""Report figures (matplotlib, rendered off-screen with the Agg canvas).
+"""The figures of the report and of the results' ``plot()`` (matplotlib, off-screen, Agg canvas).
 
 Every function here takes plain arrays and returns a
 :class:`matplotlib.figure.Figure`; :func:`render` turns a figure into PNG

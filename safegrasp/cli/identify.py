@@ -1,0 +1,93 @@
+"""``safegrasp identify LOG --width B [--design D] [--json] [-o DIR]``."""
+from __future__ import annotations
+
+from .common import emit, overrides_from_args
+
+
+def add_parser(sub):
+    p = sub.add_parser("identify", help="friction coefficient and CoM offset from a recorded grasp log",
+                       description="Estimate the friction coefficient (from the windows where the object slides, "
+                                   "with the exact limit set) and the CoM offset (from M_o = c*F in stick) of a "
+                                   "CSV log with columns t, N, F, M_o (SI, one jaw), each with a 95 %% interval "
+                                   "and the windows used; says which it cannot estimate and why. With --design, "
+                                   "also simulates the design with the identified values under the log's N(t).")
+    p.add_argument("log", metavar="LOG", help="CSV file with columns t, N, F, M_o (extra columns are kept)")
+    p.add_argument("--width", type=float, default=None, metavar="B",
+                   help="width of the contact line (m); default the design's contact.width with --design")
+    p.add_argument("--noise-force", type=float, default=None, metavar="S",
+                   help="standard deviation of the noise on N and F (N); default estimated from the log")
+    p.add_argument("--noise-moment", type=float, default=None, metavar="S",
+                   help="standard deviation of the noise on M_o (N m); default estimated from the log")
+    p.add_argument("--design", metavar="DESIGN", default=None,
+                   help="also replay the log's N(t) in this design (file or shipped name) with the identified "
+                        "values, and compare measured with simulated F and M_o")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a key of --design (repeatable)")
+    p.add_argument("-o", "--output", metavar="DIR",
+                   help="write identify.json and the figures identify.png|svg (and replay.png|svg) here")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    p.set_defaults(func=run)
+    return p
+
+
+def _lines(ident) -> list[str]:
+    f, c = ident.friction, ident.com_offset
+    lines = [f"{ident.log.source}: {len(ident.log)} samples over {ident.log.t[-1] - ident.log.t[0]:.6g} s, "
+             f"width {ident.width:g} m, noise N/F {ident.noise['F']:.3g} N, M_o {ident.noise['M_o']:.3g} N m"
+             + (" (estimated)" if ident.noise["estimated"] else "")]
+    if f["estimate"] is not None:
+        lines.append(f"  friction    mu = {f['estimate']:.5g}  (95 % [{f['interval'][0]:.5g}, {f['interval'][1]:.5g}]) "
+                     f"from {len(f['windows'])} slip window(s), {f['samples']} samples")
+        lines += [f"                slip {w['t0']:.6g} to {w['t1']:.6g} s, N {w['N_min']:.4g} to {w['N_max']:.4g} N"
+                  for w in f["windows"][:5]]
+    else:
+        lines.append(f"  friction    mu >= {f['lower_bound']:.5g} only: {f['reason']}")
+    if c["estimate"] is not None:
+        lines.append(f"  com_offset  c = {c['estimate'] * 1e3:.5g} mm  (95 % [{c['interval'][0] * 1e3:.5g}, "
+                     f"{c['interval'][1] * 1e3:.5g}] mm) from {c['samples']} stick samples")
+    else:
+        lines.append(f"  com_offset  not estimated: {c['reason']}")
+    if ident.replay:
+        res = ident.replay["residuals"]
+        lines.append(f"  replay      {ident.replay['design']} under the log's N(t): residual rms F "
+                     f"{res['F']['rms']:.4g} N, M_o {res['M_o']['rms']:.4g} N m")
+        lines += [f"                ({n})" for n in ident.replay["notes"]]
+    return lines
+
+
+def run(args):
+    from ..design.design import load_design
+    from ..errors import DesignError
+    from ..identify import identify_log, load_log, replay
+    log = load_log(args.log)
+    design = load_design(args.design, overrides_from_args(args)) if args.design else None
+    width = args.width if args.width is not None else (design.contact.width if design is not None else None)
+    if width is None:
+        raise DesignError("--width: missing; give the contact line's width in m (or --design D to take its "
+                          "contact.width)")
+    ident = identify_log(log, width, args.noise_force, args.noise_moment)
+    sim = replay(design, ident) if design is not None else None
+    if args.output:
+        _write(args.output, ident, sim)
+    lines = _lines(ident)
+    if args.output:
+        lines.append(f"  wrote       {args.output}/identify.json and figures")
+    emit(args, ident.summary(), lines)
+    return 0
+
+
+def _write(directory, ident, sim):
+    from pathlib import Path
+
+    from ..identify.plots import replay_figure
+    from ..plotting.results import save_figure
+    from ..util.io import atomic_write_json, jsonable
+    d = Path(directory)
+    atomic_write_json(d / "identify.json", jsonable(ident.summary()))
+    fig = ident.plot()
+    for ext in ("png", "svg"):
+        save_figure(fig, d / f"identify.{ext}")
+    if sim is not None:
+        fig = replay_figure(ident, sim)
+        for ext in ("png", "svg"):
+            save_figure(fig, d / f"replay.{ext}")

@@ -1,0 +1,142 @@
+"""Results that show themselves: a short ``repr``, an HTML summary table for notebooks, pandas views.
+
+:class:`Display` is a mixin of the result classes.  Its ``repr`` shows the
+class, ``status``, a few key fields (the class's :attr:`Display.display_fields`,
+looked up in ``summary()`` first, then as attributes) and ``message``, on one
+line; ``_repr_html_`` (what Jupyter shows) is a two-column table of
+``summary()``, nested dicts flattened to ``a.b`` keys and long lists cut.
+A dataclass that uses it is declared with ``@dataclass(repr=False)`` so that
+the generated ``repr`` does not replace this one.
+
+:func:`to_frame` turns columns into a :class:`pandas.DataFrame`; pandas is
+an optional dependency (``pip install "safegrasp[pandas]"``) and its absence
+is one line of :class:`ImportError`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import html
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+__all__ = ["Display", "short", "flatten", "html_table", "require_pandas", "to_frame", "array_columns"]
+
+#: Longest text of one value in a repr or a table cell.
+MAX_VALUE = 80
+
+
+def short(v: Any, limit: int = MAX_VALUE) -> str:
+    """A value as short text: floats to 6 significant digits, arrays by shape, long text cut."""
+    if isinstance(v, (bool, np.bool_)):
+        text = str(bool(v))
+    elif isinstance(v, (float, np.floating)):
+        text = f"{float(v):.6g}" if math.isfinite(v) else str(float(v))
+    elif isinstance(v, (int, np.integer)):
+        text = str(int(v))
+    elif isinstance(v, np.ndarray):
+        text = f"array(shape={v.shape}, dtype={v.dtype})" if v.size > 6 else short(v.tolist(), limit)
+    elif isinstance(v, (list, tuple)):
+        inner = ", ".join(short(x, limit) for x in v[:8]) + (", ..." if len(v) > 8 else "")
+        text = f"[{inner}]" if isinstance(v, list) else f"({inner})"
+    elif isinstance(v, str):
+        text = repr(v)
+    elif isinstance(v, Mapping):
+        text = "{" + ", ".join(f"{k}: {short(x, limit)}" for k, x in list(v.items())[:6]) + \
+               (", ..." if len(v) > 6 else "") + "}"
+    else:
+        text = repr(v)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def flatten(d: Mapping, prefix: str = "") -> dict:
+    """``{"a": {"b": 1}}`` -> ``{"a.b": 1}`` (dicts only; lists stay values)."""
+    out: dict = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping) and v:
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def html_table(title: str, rows: Mapping, max_rows: int = 40) -> str:
+    """A small two-column HTML table (``key | value``) with a caption, values :func:`short`-ened."""
+    items = list(flatten(rows).items())
+    cells = "".join(f"<tr><td style='text-align:left'><code>{html.escape(str(k))}</code></td>"
+                    f"<td style='text-align:left'>{html.escape(short(v) if not isinstance(v, str) else v)}</td></tr>"
+                    for k, v in items[:max_rows])
+    more = (f"<tr><td colspan='2' style='text-align:left'>... {len(items) - max_rows} more in "
+            "<code>summary()</code></td></tr>") if len(items) > max_rows else ""
+    return (f"<table><caption style='text-align:left'><b>{html.escape(title)}</b></caption>"
+            f"{cells}{more}</table>")
+
+
+class Display:
+    """Mixin: a one-line ``repr`` and an HTML summary table from ``summary()``.
+
+    Attributes
+    ----------
+    display_fields : tuple of str
+        The key fields the ``repr`` shows (``summary()`` keys or attribute
+        names; absent ones are skipped).
+    """
+
+    display_fields: tuple = ()
+
+    def display_summary(self) -> dict:
+        """What the HTML table shows: ``summary()`` (a class may choose otherwise)."""
+        return self.summary()
+
+    def _display_title(self) -> str:
+        name = getattr(self, "name", None) or getattr(getattr(self, "design", None), "name", None)
+        return f"{type(self).__name__}" + (f" of {name}" if isinstance(name, str) else "")
+
+    def __repr__(self) -> str:
+        try:
+            summ = self.display_summary()
+        except Exception as e:  # a repr must never raise
+            return f"{type(self).__name__}(<summary failed: {type(e).__name__}>)"
+        parts = []
+        if "status" in summ or hasattr(self, "status"):
+            parts.append(f"status={short(summ.get('status', getattr(self, 'status', None)))}")
+        for k in self.display_fields:
+            if k in summ:
+                parts.append(f"{k}={short(summ[k], 40)}")
+            elif hasattr(self, k):
+                parts.append(f"{k}={short(getattr(self, k), 40)}")
+        msg = summ.get("message", getattr(self, "message", None))
+        if isinstance(msg, str):
+            parts.append(f"message={short(msg, 120)}")
+        return f"{type(self).__name__}({', '.join(parts)})"
+
+    def _repr_html_(self) -> str:
+        return html_table(self._display_title(), self.display_summary())
+
+
+def require_pandas():
+    """The pandas module, or one line of ImportError saying how to install it."""
+    try:
+        import pandas
+    except ImportError:
+        raise ImportError('to_pandas() needs pandas, an optional dependency: pip install "safegrasp[pandas]"') \
+            from None
+    return pandas
+
+
+def to_frame(columns: Mapping[str, Any]):
+    """A :class:`pandas.DataFrame` of equal-length columns (needs ``safegrasp[pandas]``)."""
+    pd = require_pandas()
+    return pd.DataFrame({k: np.asarray(v) for k, v in columns.items()})
+
+
+def array_columns(obj, length: int) -> dict:
+    """The 1-D array attributes of a dataclass instance with ``length`` entries, in field order."""
+    out = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if isinstance(v, np.ndarray) and v.ndim == 1 and v.shape[0] == length:
+            out[f.name] = v
+    return out
