@@ -7,6 +7,10 @@ start excluded) of
   from 0.8 to 1.2 times N_min(c), 1 s simulated at dt = 1 ms, paper object;
   goal <= 0.5 s.  (For scale: general-purpose engines with the line as 20
   point contacts take about 6 to 55 s for the same batch.)
+* the same hold test with the hardware sensor on (``HARDWARE_HOLD`` of
+  ``bench/simulate.py``: noise, quantisation, a 2 ms delay; every scenario its
+  own noise stream); goal: at most 1.5x the time of the hold test before the
+  hardware loop existed (issue 10);
 * the paper's closed loop (designs/paper_stationary.toml, 0.3 s at
   dt = 1e-5, 30 000 steps) for 1000 CoM offsets over the design's
   uncertainty range [-5, 5] mm; goal <= 30 s.  Also over [0, 0.999*b/2]
@@ -29,6 +33,7 @@ import numpy as np
 
 import safegrasp as sg
 from timing import timed
+from simulate import HARDWARE_HOLD
 from safegrasp.physics.contact import n_min
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,6 +52,7 @@ def main():
     N = np.concatenate([np.linspace(0.8, 1.2, 500) * n_min(0, ci, o.mass, ct.friction, ct.width)
                         for ci in (0.0, 0.02)])
     hold_sc = {"object.com_offset": c, "controller.normal_force": N}
+    hold_hw = hold.replace(HARDWARE_HOLD)
     r = sg.simulate_batch(hold, hold_sc)
     expect = N >= n_min(0, c, o.mass, ct.friction, ct.width)
     print(f"hold test: {int(r.held.sum())}/1000 held, verdict == closed form N >= N_min(c): "
@@ -57,6 +63,10 @@ def main():
     rows = [
         ("hold test, parallel", lambda: sg.simulate_batch(hold, hold_sc), 0.5, a.repeat),
         ("hold test, one thread", lambda: sg.simulate_batch(hold, hold_sc, parallel=False), 0.5, a.repeat),
+        ("hold test, noise + delay + quantisation, parallel",
+         lambda: sg.simulate_batch(hold_hw, hold_sc), None, a.repeat),
+        ("hold test, noise + delay + quantisation, one thread",
+         lambda: sg.simulate_batch(hold_hw, hold_sc, parallel=False), None, a.repeat),
         ("hold test, loop over simulate()",
          lambda: [sg.simulate(hold.replace({"object.com_offset": float(c[i]),
                                             "controller.normal_force": float(N[i])})) for i in range(1000)],

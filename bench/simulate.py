@@ -5,9 +5,10 @@ Prints the median wall time over repeated runs (compilation excluded) of
 * the paper case 1: closed loop, 0.3 s simulated at dt = 1e-5 (30 000 steps);
   goal <= 50 ms;
 * a constant-grip hold test: 1 s at dt = 1e-3 (1000 steps); goal <= 2 ms;
-* the same two with the sensor of the hardware loop on (1 kHz sampling of a 5 kHz
-  controller... see HARDWARE below: noise, a 2-sample delay, quantisation): goal
-  at most 1.5x the same case without it (issue: hardware loop).
+* the same two with the sensor of the hardware loop on (HARDWARE below: white
+  noise on N, F and M_o, quantisation, a 2-sample transport delay): goal at most
+  1.5x the time of the same case before the hardware loop existed (issue 10;
+  run this script on a checkout of that version for the reference).
 
 Run: ``python bench/simulate.py [--repeat 30]``.
 """

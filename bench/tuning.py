@@ -91,7 +91,7 @@ def main():
     for name in (CASES if a.case == "all" else [a.case]):
         file, over, kind = CASES[name]
         d = sg.load_design(ROOT / "designs" / file, over)
-        ours(d.replace({"sim.duration": d.sim.dt * 10}), kind)     # warm-up: compiles the simulator
+        sg.simulate(d)     # warm-up: compiles the simulator
         res = {}
         for who, fn in (("tune", ours), ("baseline", baseline)):
             runs = [fn(d, kind) for _ in range(max(1, a.repeat))]

@@ -151,6 +151,8 @@ def feasibility(design: Design, scenario: dict | None = None) -> list[dict]:
       at the motion's initial acceleration (``t = 0``);
     * ``max_force``: ``actuator.max_force`` (if given) >= the largest
       segment requirement;
+    * ``crush``: ``object.max_normal_force`` (if given) >= the largest
+      segment requirement (no grip holds it without crushing otherwise);
     * ``rate``: with ``actuator.max_speed`` and an initial force, ``N0 +
       k_lo*max_speed*t_i >= N_min(a_i)`` at the start ``t_i`` of every
       motion segment (``k_lo``: the lowest stiffness of the set).
@@ -176,6 +178,13 @@ def feasibility(design: Design, scenario: dict | None = None) -> list[dict]:
                     "ok": act.max_force >= r_pk,
                     "binding": f"actuator.max_force = {act.max_force:g} N is below the {r_pk:.6g} N needed from "
                                f"t = {t_pk:g} s (worst case of [uncertainty])"})
+    crush = design.object.max_normal_force
+    if crush is not None:
+        t_pk, r_pk = max(req, key=lambda x: x[1])
+        out.append({"what": "crush", "required": r_pk, "available": float(crush), "t": t_pk, "ok": crush >= r_pk,
+                    "binding": f"object.max_normal_force = {crush:g} N lies below the force the motion needs: "
+                               f"{r_pk:.6g} N from t = {t_pk:g} s for the worst case of [uncertainty] "
+                               f"({r_pk - crush:.4g} N above the limit)"})
     if N0 is not None and act.max_speed is not None:
         k = design.contact.stiffness if design.uncertainty.stiffness is None else design.uncertainty.stiffness[0]
         R = k * act.max_speed

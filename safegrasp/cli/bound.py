@@ -67,6 +67,10 @@ def run(args):
     d = design_from_args(args)
     sb = static_bounds(d)
     out = sb.summary()
+    crushing = [c for c in out["checks"] if c["what"] == "crush" and not c["ok"]]
+    if crushing:      # no grip holds the object without damaging it: a requirement that cannot be met
+        from ..errors import SolverError
+        raise SolverError(f"infeasible: {crushing[0]['binding']}", status="infeasible")
 
     def f(v):
         return "-" if v is None else f"{v:.6g} N"

@@ -16,7 +16,7 @@ from ..errors import DesignError, SimulationError, SolverError
 from ..util.io import jsonable
 from ..util.outdir import OutputDirectory
 
-__all__ = ["add_design_args", "add_output_args", "output_directory", "design_from_args", "emit", "jsonable",
+__all__ = ["add_design_args", "add_output_args", "output_directory", "design_from_args", "emit", "jsonable", "progress_flag",
            "main_guard", "FORCE_HELP"]
 
 #: What ``--force`` does, the same for every command.
@@ -34,6 +34,13 @@ def add_design_args(p, multiple: bool = False):
                    help="override a design key, e.g. --set object.com_offset=0.002 (repeatable; "
                         "the value is read as TOML when it is one, else as a string)")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no progress bar (it is shown only on a terminal or in a notebook anyway)")
+
+
+def progress_flag(args) -> bool | None:
+    """``progress=`` for the API call: off with ``--quiet`` or ``--json``, else automatic (None)."""
+    return False if getattr(args, "quiet", False) or getattr(args, "json", False) else None
 
 
 def add_output_args(p, what: str, required: bool = False, metavar: str = "DIR"):

@@ -1,7 +1,7 @@
 """``safegrasp critical DESIGN [--param KEY] [--lo X --hi Y] [--tol T] [--json]``."""
 from __future__ import annotations
 
-from .common import add_design_args, design_from_args, emit
+from .common import add_design_args, design_from_args, emit, progress_flag
 
 
 def add_parser(sub):
@@ -31,7 +31,7 @@ def run(args):
     from ..studies.critical import critical_value
     d = design_from_args(args)
     r = critical_value(d, args.param, lo=args.lo, hi=args.hi, tol=args.tol, scan=args.scan,
-                       min_stick=args.min_stick)
+                       min_stick=args.min_stick, progress=progress_flag(args))
     out = r.summary()
 
     def f(v):

@@ -1,14 +1,14 @@
 """``safegrasp identify LOG --width B [--design D] [--json] [-o DIR]``."""
 from __future__ import annotations
 
-from .common import emit, overrides_from_args
+from .common import add_output_args, emit, output_directory, overrides_from_args
 
 
 def add_parser(sub):
     p = sub.add_parser("identify", help="friction coefficient and CoM offset from a recorded grasp log",
                        description="Estimate the friction coefficient (from the windows where the object slides, "
                                    "with the exact limit set) and the CoM offset (from M_o = c*F in stick) of a "
-                                   "CSV log with columns t, N, F, M_o (SI, one jaw), each with a 95 %% interval "
+                                   "CSV log with columns t, N, F, M_o (SI, one jaw), each with a 95 % interval "
                                    "and the windows used; says which it cannot estimate and why. With --design, "
                                    "also simulates the design with the identified values under the log's N(t).")
     p.add_argument("log", metavar="LOG", help="CSV file with columns t, N, F, M_o (extra columns are kept)")
@@ -23,8 +23,7 @@ def add_parser(sub):
                         "values, and compare measured with simulated F and M_o")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a key of --design (repeatable)")
-    p.add_argument("-o", "--output", metavar="DIR",
-                   help="write identify.json and the figures identify.png|svg (and replay.png|svg) here")
+    add_output_args(p, "write identify.json and the figures identify.png|svg (and replay.png|svg) here")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     p.set_defaults(func=run)
     return p
@@ -59,6 +58,7 @@ def run(args):
     from ..design.design import load_design
     from ..errors import DesignError
     from ..identify import identify_log, load_log, replay
+    out = output_directory(args, "identify")
     log = load_log(args.log)
     design = load_design(args.design, overrides_from_args(args)) if args.design else None
     width = args.width if args.width is not None else (design.contact.width if design is not None else None)
@@ -67,8 +67,9 @@ def run(args):
                           "contact.width)")
     ident = identify_log(log, width, args.noise_force, args.noise_moment)
     sim = replay(design, ident) if design is not None else None
-    if args.output:
-        _write(args.output, ident, sim)
+    if out is not None:
+        with out.staged() as tmp:
+            _write(tmp, ident, sim)
     lines = _lines(ident)
     if args.output:
         lines.append(f"  wrote       {args.output}/identify.json and figures")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import add_design_args, add_output_args, design_from_args, emit, output_directory
+from .common import add_design_args, add_output_args, design_from_args, emit, output_directory, progress_flag
 
 
 def add_parser(sub):
@@ -39,7 +39,8 @@ def run(args):
     rot_tol = d.tuning.rot_tol if args.rot_tol is None else args.rot_tol
     if args.taxels < 2:
         raise DesignError(f"--taxels {args.taxels}: must be an integer >= 2")
-    r = optimize_grasp(d, slip_tol, rot_tol, taxels=args.taxels, objective=args.objective)
+    r = optimize_grasp(d, slip_tol, rot_tol, taxels=args.taxels, objective=args.objective,
+                       progress=progress_flag(args))
     out = r.summary()
     if out_dir is not None:
         from ..util.io import write_csv

@@ -6,7 +6,7 @@ the report's files replace only those.
 """
 from __future__ import annotations
 
-from .common import add_design_args, add_output_args, emit, output_directory, overrides_from_args
+from .common import add_design_args, add_output_args, emit, output_directory, overrides_from_args, progress_flag
 
 
 def add_parser(sub):
@@ -29,7 +29,7 @@ def run(args):
     from ..report.build import build_report
     ov = overrides_from_args(args)
     designs = [load_design(p, ov) for p in args.designs]
-    res = build_report(designs, args.output, quick=args.quick, progress=not args.json, force=args.force)
+    res = build_report(designs, args.output, quick=args.quick, progress=progress_flag(args) is None, force=args.force)
     s = res.summary()
     lines = [f"wrote {args.output}/index.html, report.md, data.json and {len(res.files) - 3} figure files "
              f"in {res.seconds:.1f} s" + (" (quick)" if args.quick else ""),

@@ -2,14 +2,14 @@
 from __future__ import annotations
 
 from ..errors import DesignError
-from .common import add_design_args, design_from_args, emit
+from .common import add_design_args, add_output_args, design_from_args, emit, output_directory
 
 
 def add_parser(sub):
     p = sub.add_parser("simulate", help="simulate the closed loop exactly",
                        description="Simulate a design's closed loop through all five friction modes.")
     add_design_args(p)
-    p.add_argument("-o", "--output", metavar="DIR", help="also write history.csv and summary.json here")
+    add_output_args(p, "also write history.csv, controller.csv and summary.json here")
     p.add_argument("--plot", metavar="FILE", help="also draw the history figure to FILE (.png or .svg)")
     p.set_defaults(func=run)
 
@@ -19,10 +19,12 @@ def run(args):
     d = design_from_args(args)
     if args.plot and not args.plot.lower().endswith((".png", ".svg")):
         raise DesignError(f"--plot = {args.plot}: must be a file name ending in .png or .svg")
+    out = output_directory(args, "simulate")       # checked before the run
     r = simulate(d)
     s = r.summary()
-    if args.output:
-        r.write(args.output)
+    if out is not None:
+        with out.staged() as tmp:
+            r.write(tmp)
     if args.plot:
         from ..plotting.results import save_figure
         save_figure(r.plot(), args.plot)
@@ -42,7 +44,7 @@ def run(args):
     if s["stopped"]:
         lines.append(f"  stopped             {s['stopped']}")
     if args.output:
-        lines.append(f"  wrote               {args.output}/history.csv, {args.output}/summary.json")
+        lines.append(f"  wrote               {args.output}/history.csv, controller.csv, summary.json")
     if args.plot:
         lines.append(f"  plotted             {args.plot}")
     emit(args, s, lines)

@@ -2,7 +2,7 @@
 [--scheduler ADDRESS] [--interval wilson|clopper-pearson] [-o DIR [--force]] [--json]``."""
 from __future__ import annotations
 
-from .common import FORCE_HELP, add_design_args, design_from_args, emit
+from .common import FORCE_HELP, add_design_args, design_from_args, emit, progress_flag
 
 _INTERVAL_NAME = {"wilson": "Wilson", "clopper-pearson": "Clopper-Pearson"}
 
@@ -48,7 +48,7 @@ def run(args):
     r = sweep(d, samples=args.samples, seed=args.seed, grid=args.grid,
               chunk_size=args.chunk_size if args.chunk_size is not None else DEFAULT_CHUNK,
               workers=args.workers, scheduler=args.scheduler, directory=args.output, fmt=args.format,
-              interval=args.interval, force=args.force)
+              interval=args.interval, force=args.force, progress=progress_flag(args))
     iv = _INTERVAL_NAME[r.interval]
     out = r.summary()
     q = r.quantiles

@@ -10,27 +10,29 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import FORCE_HELP, add_design_args, design_from_args, emit
+from .common import FORCE_HELP, add_design_args, design_from_args, emit, progress_flag
 
 
 def add_parser(sub):
     p = sub.add_parser("tune", help="tune k_N, k_mu, v robustly over [uncertainty]",
-                       description="Tune the gains (k_N, k_mu, v) of the force or limit-surface controller for "
-                                   "the least mean normal force (relative to each scenario's trajectory lower "
-                                   "bound) that ends every scenario of [uncertainty] in stick within "
-                                   "[tuning] slip_tol and rot_tol, with the sampled loop's stability margin; "
-                                   "gradient-based (CasADi + IPOPT on a smooth model), validated in the exact "
-                                   "simulator on the tuning scenarios and >= 200 random ones.")
+                       description="Tune the gains (k_N, k_mu, v) of the force, limit-surface or preview "
+                                   "controller for the least mean normal force (relative to each scenario's "
+                                   "trajectory lower bound) that ends every scenario of [uncertainty] in stick "
+                                   "within [tuning] slip_tol and rot_tol, never above object.max_normal_force, "
+                                   "with the sampled loop's stability margin at the design's rate and sensor "
+                                   "delay; exact batch simulations (each scenario with its own noise) and CasADi "
+                                   "+ IPOPT trust-region steps, validated in the exact simulator on the tuning "
+                                   "scenarios and >= 200 (default 1000) random ones.")
     add_design_args(p)
-    p.add_argument("--controller", choices=("force", "limit_surface"), default=None,
+    p.add_argument("--controller", choices=("force", "limit_surface", "preview"), default=None,
                    help="law to tune (default: the design's controller.kind)")
     p.add_argument("--scenarios", type=int, default=0, metavar="N",
                    help="seeded random scenarios added to the corners and centre of [uncertainty] (default 0)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the random scenarios (default 0)")
     p.add_argument("--rate", type=float, default=None, metavar="HZ",
                    help="controller rate to tune for (Hz; 0: every simulation step; default controller.rate)")
-    p.add_argument("--validation", type=int, default=200, metavar="N",
-                   help="random validation scenarios in the exact simulator (at least 200; default 200)")
+    p.add_argument("--validation", type=int, default=1000, metavar="N",
+                   help="random validation scenarios in the exact simulator (at least 200; default 1000)")
     p.add_argument("-o", "--output", metavar="DIR", default=None,
                    help="directory for DIR/<name>_tuned.toml (the tuned design) and DIR/summary.json (default: "
                         "<name>_tuned in the current directory; created if missing; it must be new, empty or "
@@ -65,7 +67,7 @@ def _header(r, source: str) -> str:
         f"{v['scenarios']} for validation in the exact simulator.",
         "Objective: mean over scenarios of time-mean N per jaw / trajectory lower bound (no-slip, nominal object "
         "of the scenario, impulses excluded)",
-        f"  = {s['objective_ratio']:.5f} in the exact simulator ({s['model_objective_ratio']:.5f} in the model).",
+        f"  = {s['objective_ratio']:.5f} in the exact simulator.",
         f"Validation, tuned gains: {val(v)}.",
         f"Validation, paper's gains (k_N = {pg['k_N']:g}, k_mu = {pg['k_mu']:g}, v = {pg['v']:g}): {val(pv)}.",
         f"Stick loop (modulus margin >= {s['constraints']['stability_margin']:g}): tuned {rates(st['tuned'])}; "
@@ -95,7 +97,7 @@ def run(args):
     from ..tuning.tune import tune, expected_steps
     n_starts = 3
     try:
-        with Progress(expected_steps(n_starts), f"tune {d.name}") as prog:
+        with Progress(expected_steps(n_starts), f"tune {d.name}", enabled=progress_flag(args)) as prog:
             r = tune(d, controller=args.controller, scenarios=args.scenarios, seed=args.seed, rate=args.rate,
                      validation_scenarios=args.validation, n_starts=n_starts, progress=prog)
     except SolverError as e:
@@ -118,7 +120,7 @@ def run(args):
         + ("every simulation step" if r.rate == 0 else f"{r.rate:g} Hz") + f" ({s['status']})",
         f"  gains               k_N = {g['k_N']:.6g} m/(N s), k_mu = {g['k_mu']:.6g}, v = {g['v']:.6g} m/s",
         f"  objective ratio     {s['objective_ratio']:.5f} (exact, {s['scenarios']['tuning']} tuning scenarios; "
-        f"model {s['model_objective_ratio']:.5f})",
+        f"{s['evaluations']} candidates scored)",
         f"  {'':20s}{'held':>8s} {'worst slip':>12s} {'worst rot':>11s} {'mean ratio':>11s} {'violations':>11s}",
     ]
     for name, x in (("tuned", v), ("paper's gains", pv)):

@@ -49,6 +49,7 @@ import numpy as np
 from .. import status as st
 from ..design.design import Design
 from ..physics.closed_form import settled_force
+from ..physics.contact import n_min
 from ..util.io import finite_or_none
 from .margins import (STABILITY_TOL, bandwidth, freq_grid, freqresp, is_stable, margins, max_stable_gain,
                       modulus_margin, stability, tf_coeffs)
@@ -230,9 +231,21 @@ class LoopAnalysis(st.ResultStatus):
 
 
 def _demand_force(design: Design, k_N: float) -> float:
+    """The settled force the step response goes to: ``N*`` of the law at rest (N).
+
+    The preview law tracks its envelope plus ``v/k_N``; at rest, before its
+    estimates narrow, the envelope is ``k_mu*N_min`` of the worst case of
+    ``[uncertainty]``.
+    """
     c = design.controller
     d = design
     g = d.sim.gravity
+    if c.kind == "preview":
+        u = d.uncertainty
+        m = u.mass[1] if u.mass else d.object.mass
+        mu = u.friction[0] if u.friction else d.contact.friction
+        cw = max(abs(x) for x in u.com_offset) if u.com_offset else abs(d.object.com_offset)
+        return c.k_mu * n_min(0.0, cw, m, mu, d.contact.width, g) + (c.v / k_N if k_N > 0 else math.inf)
     return settled_force(c.kind, k_N, c.k_mu, c.v, d.object.mass, d.contact.friction, d.contact.width,
                          d.object.com_offset, 0.0, g)
 
@@ -288,9 +301,9 @@ def linear_analysis(design: Design, k_N: float | None = None, rate: float | None
         Also find the rates at which ``k_N`` is stable (:attr:`LoopAnalysis.rates`, about 1 s).
     """
     from ..errors import DesignError
-    if design.controller.kind not in ("force", "limit_surface"):
+    if design.controller.kind not in ("force", "limit_surface", "preview"):
         raise DesignError(f'controller.kind = "{design.controller.kind}": the loop analysis needs a feedback '
-                          'law, "force" or "limit_surface"')
+                          'law, "force", "limit_surface" or "preview"')
     if rate is not None and rate != design.controller.rate:
         design = design.replace({"controller.rate": float(rate)})
     kN = float(design.controller.k_N if k_N is None else k_N)

@@ -35,6 +35,7 @@ CONTROLLER_STYLE = {
     "limit_surface": {"color": "#CC79A7", "ls": "--", "marker": "s", "label": "limit-surface law"},
     "constant": {"color": "#4D4D4D", "ls": ":", "marker": "^", "label": "constant grip"},
     "tuned": {"color": "#882255", "ls": "-.", "marker": "D", "label": "tuned law"},
+    "preview": {"color": "#009E73", "ls": (0, (5, 1, 1, 1)), "marker": "v", "label": "preview law"},
 }
 #: The label of each controller kind in tables, findings and legends.
 CONTROLLER_LABEL = {k: v["label"] for k, v in CONTROLLER_STYLE.items()}

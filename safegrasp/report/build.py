@@ -53,6 +53,7 @@ from .blocks import FigureRef, Finding, Section, Text, merge_data, render_html, 
 from ..plotting.figures import RenderedFigure, render
 from .sections.bounds import section_bounds
 from .sections.designs import section_designs
+from .sections.hardware import section_hardware
 from .sections.findings import section_findings
 from .sections.limit_set import section_limit_set
 from .sections.reproduction import section_reproduction
@@ -69,6 +70,7 @@ SECTIONS: list[Callable[["ReportContext"], Section]] = [
     section_bounds,
     section_com_offset,
     section_tuning,
+    section_hardware,
     section_findings,
 ]
 

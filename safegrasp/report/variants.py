@@ -15,7 +15,7 @@ from ..physics import closed_form
 from ..physics.controllers import PAPER_GAINS
 from ..plotting.episodes import slip_episodes, windows
 
-__all__ = ["CONSTANT_FACTOR", "claim_design", "settled", "need", "final_critical_offset",
+__all__ = ["CONSTANT_FACTOR", "PREVIEW", "preview_variant", "claim_design", "settled", "need", "final_critical_offset",
            "final_critical_mass", "constant_grip_force", "variant", "variants", "ramp_closed_form", "slip_episodes",
            "windows"]
 
@@ -74,6 +74,27 @@ def variants(design: Design) -> list[tuple[str, Design, dict]]:
     kinds = [design.controller.kind] + [k for k in ("force", "limit_surface", "constant")
                                         if k != design.controller.kind]
     return [(k, *variant(design, k)) for k in kinds]
+
+
+#: The preview law the report sets beside the others on a design that has none (docs/physics.md section 8).
+PREVIEW = {"controller.horizon": 0.3, "controller.probe": 100.0, "controller.k_mu": 1.02,
+           "estimator.kind": "limit_surface", "estimator.com": "moment"}
+
+
+def preview_variant(design: Design) -> tuple[Design, dict]:
+    """The design with the preview law: its own if it has one, else the design's ``k_N`` and ``v``, ``k_mu = 1.02``.
+
+    The horizon is the shorter of 0.3 s and the run; the friction probe is on
+    (100 N/s), the CoM estimate from the moment, the friction estimate from
+    the limit surface.
+    """
+    if design.controller.kind == "preview":
+        return design, {}
+    ov = {"controller.kind": "preview", **PREVIEW, "controller.horizon": min(0.3, design.sim.duration)}
+    for g in ("k_N", "v"):
+        if design.get(f"controller.{g}") is None:
+            ov[f"controller.{g}"] = PAPER_GAINS[g]
+    return design.replace(ov), ov
 
 
 def ramp_closed_form(design: Design) -> dict | None:

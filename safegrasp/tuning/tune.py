@@ -142,14 +142,18 @@ class _Tuner:
         self.refinement: CasadiRefinement | None = None
 
     def _evaluator(self, s: _Settings) -> Evaluator:
-        return Evaluator(self.setup.design, s.scenarios, s.bounds, s.slip_tol, s.rot_tol)
+        # a run that has slipped or turned ten times the tolerance will not end within it: stop it there
+        d = self.setup.design
+        d = d.replace({"sim.max_slip": min(d.sim.max_slip, 10.0 * d.tuning.slip_tol),
+                       "sim.max_rotation": min(d.sim.max_rotation, 10.0 * d.tuning.rot_tol)})
+        return Evaluator(d, s.scenarios, s.bounds, s.slip_tol, s.rot_tol)
 
     def search(self) -> _Candidate:
         """Phases 1-2: the least holding ``k_mu`` over a coarse grid of the box, then finer grids around the best."""
         s = self.setup
         n0 = self.n_grid
         cell = (s.zhi - s.zlo) / max(n0 - 1, 1)
-        z, J, V, coarse = safety_factor_search(self.ev, s.zlo, s.zhi, n0, 12)
+        z, J, V, coarse = safety_factor_search(self.ev, s.zlo, s.zhi, n0, 10)
         self.prog.update(1, note=f"coarse grid: J={J:.4f} violation={V:.2g}")
         if z is None:       # nothing holds even at the top of the k_mu range: report the least violation
             sc = self.ev.evaluate(np.column_stack([np.full(3, s.zlo[0]), np.linspace(s.zlo[1], s.zhi[1], 3),
@@ -158,7 +162,7 @@ class _Tuner:
             z, J, V = sc.Z[b], float(sc.J[b]), float(sc.V[b])
             fine = []
         else:
-            z, J, V, fine = self._refine_grid(z, J, V, cell / 2.0, 0.02)
+            z, J, V, fine = self._refine_grid(z, J, V, cell / 2.0, 0.01)
         self.prog.update(1, note=f"fine grids: J={J:.4f} violation={V:.2g}")
         record = {"phase": "exact search", "coarse": coarse, "fine": fine, "objective": J, "violation": V,
                   "gains": to_gains(z), "stages": []}
@@ -166,15 +170,19 @@ class _Tuner:
         return self.last
 
     def _refine_grid(self, z, J, V, span, width, levels: int = 2):
-        """Finer safety-factor grids centred on the best, each half the span of the last."""
+        """Finer safety-factor grids centred on the best, each a third of the span of the last.
+
+        The least holding ``k_mu`` changes little from a grid point to its
+        neighbours, so each level bisects within ``+-width`` of the best's.
+        """
         recs = []
-        for _ in range(levels):
-            zf, Jf, Vf, rec = safety_factor_search(self.ev, self.setup.zlo, self.setup.zhi, 5, 10, center=z, span=span,
-                                                   bracket=(z[1] - width, z[1] + width))
+        for n, steps in ((5, 9), (3, 8))[:levels]:
+            zf, Jf, Vf, rec = safety_factor_search(self.ev, self.setup.zlo, self.setup.zhi, n, steps, center=z,
+                                                   span=span, bracket=(z[1] - width, z[1] + width))
             recs.append(rec)
             if zf is not None and rank_key(Jf, Vf) <= rank_key(J, V):
                 z, J, V = zf, Jf, Vf
-            span, width = span / 2.0, width / 2.0
+            span, width = span / 3.0, width / 3.0
         return z, J, V, recs
 
     def refine(self, cand: _Candidate) -> _Candidate:
@@ -335,7 +343,7 @@ def _assemble(tuner: _Tuner, refinement: Refinement, paper_val: Validation, t0: 
 def tune(design: Design, controller: str | None = None, scenarios: int = 0, seed: int = 0,
          rate: float | None = None, validation_scenarios: int = 1000, eps_schedule=EPS_SCHEDULE,
          step: float = 1e-4, refine_iter: int = 15, max_rounds: int = 3, n_starts: int = 3,
-         threads: int = 1, n_grid: int = 6, casadi: str = "surrogate",
+         threads: int = 1, n_grid: int = 5, casadi: str = "surrogate",
          progress: Progress | None = None) -> TuningResult:
     """Tune ``(k_N, k_mu, v)`` robustly over the uncertainty set (see the module docstring).
 

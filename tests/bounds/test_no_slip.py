@@ -137,7 +137,9 @@ def test_least_envelope_is_the_brute_force_max(r, rate, N0):
     if N0 is not None:
         brute = np.maximum(brute, N0 - R * k)
     np.testing.assert_allclose(E, np.maximum(brute, 0), rtol=1e-12, atol=1e-9)
-    assert np.all(E >= r - 1e-12) and np.all(np.abs(np.diff(E)) <= R * (1 + 1e-12))
+    # a difference of two floats of size |E| carries a rounding error of order eps*|E|, whatever R is
+    assert np.all(E >= r - 1e-12) and np.all(np.abs(np.diff(E)) <= R * (1 + 1e-12) + 4 * np.finfo(float).eps
+                                              * np.max(np.abs(E)))
     if N0 is not None:
         assert E[0] == pytest.approx(N0)
 

@@ -1,6 +1,4 @@
 """The preview law: its envelope, its online estimates, its probe, its inputs; the crush limit in tuning."""
-import json
-import math
 
 import numpy as np
 import pytest
@@ -115,3 +113,11 @@ def test_tuned_preview_design_on_1000_noisy_scenarios():
     assert v.held_fraction == 1.0 and v.worst_slip <= 1e-3 and v.worst_rotation <= 0.02
     assert v.crushed == 0 and np.max(v.peak_force) <= d.object.max_normal_force
     assert v.mean_ratio <= 1.15
+
+
+def test_bound_refuses_a_crush_limit_below_the_force_the_motion_needs():
+    p = run_cli("bound", GRIPPER, "--set", "object.max_normal_force=20")
+    assert p.returncode == 3, p.stderr
+    line = p.stderr.strip().splitlines()
+    assert len(line) == 1 and "object.max_normal_force = 20 N lies below" in line[0]
+    assert "from t = 0.1 s" in line[0] and "1.283 N above the limit" in line[0]

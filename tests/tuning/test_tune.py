@@ -258,7 +258,7 @@ def test_tune_refuses_what_it_cannot_tune(small):
 def test_tune_cli_writes_the_tuned_design(small, tmp_path):
     src = tmp_path / "small.toml"
     src.write_text(small.to_toml("test design"))
-    out = tmp_path / "tuned.toml"
+    out = tmp_path / "tuned"
     p = run_cli("tune", src, "-o", out, "--json", "--controller", "limit_surface", "--scenarios", "2",
                 "--set", "tuning.slip_tol=0.002",
                 cwd=tmp_path)
@@ -266,7 +266,8 @@ def test_tune_cli_writes_the_tuned_design(small, tmp_path):
     lines = [ln for ln in p.stdout.splitlines() if ln.strip()]
     assert len(lines) == 1
     s = json.loads(lines[0])
-    assert s["status"] in ("solved", "solved_after_tightening") and s["output"] == str(out)
+    assert s["status"] in ("solved", "solved_after_tightening") and s["output"] == str(out / "small_tuned.toml")
+    out = out / "small_tuned.toml"
     assert s["scenarios"]["tuning"] >= 11 and s["scenarios"]["random_tuning"] == 2
     d = sg.load_design(out)
     assert d.controller.kind == "limit_surface"

@@ -1,7 +1,6 @@
 """critical: several points per round in one batch, the same bracket semantics as bisection."""
 import math
 
-import numpy as np
 import pytest
 
 import safegrasp as sg

@@ -17,7 +17,7 @@ from ...bounds.no_slip import no_slip_bound
 from ...bounds.slip_allowed import optimize_grasp
 from ...errors import SolverError
 from ..blocks import Finding, Heading, Note, Section, Table, Text, fmt
-from ..variants import variants
+from ..variants import preview_variant, variants
 from .tuning import tuned_variant
 
 __all__ = ["section_bounds", "compute_bounds", "format_bounds", "BoundsData", "DesignBounds",
@@ -31,8 +31,8 @@ def lower_bound(ctx, d):
 
 
 def controller_variants(ctx, d):
-    """``(kind, design, overrides)``: the three built-in laws and the tuned law (section 6's tuning)."""
-    out = list(variants(d))
+    """``(kind, design, overrides)``: the built-in laws, the preview law and the tuned law (section 6's tuning)."""
+    out = list(variants(d)) + [("preview", *preview_variant(d))]
     tv = tuned_variant(ctx, d)
     if tv is not None:
         out.append(("tuned", *tv))
@@ -193,35 +193,43 @@ def _design_blocks(ctx, b: DesignBounds) -> list:
     return blocks
 
 
-def mark_clipped_peaks(fig, lines) -> list[str]:
-    """Mark every line whose peak lies above the figure's force axis, with its value and time.
+def _clipped(t, N, top: float) -> list[tuple[float, float]]:
+    """``(t, N)`` of the highest point of every excursion of ``N`` above ``top``, in time order."""
+    import numpy as np
+    above = np.flatnonzero(N > top)
+    if above.size == 0:
+        return []
+    runs = np.split(above, np.flatnonzero(np.diff(above) > 1) + 1)
+    return [(float(t[r[np.argmax(N[r])]]), float(np.max(N[r]))) for r in runs]
 
-    ``lines``: ``(label, t (s), N (N), colour)``.  Each clipped peak gets a
-    triangle on the top edge and a label ``"<label>: peak X N at T ms (off
-    the axis)"``, and the legend moves below the axes to leave them room;
-    returns those labels (for the caption), nothing if none is clipped.
+
+def mark_clipped_peaks(fig, lines) -> list[str]:
+    """Mark every excursion of a line above the figure's force axis, with its peak value and time.
+
+    ``lines``: ``(label, t (s), N (N), colour)``.  Each clipped excursion
+    gets a triangle on the top edge and a label ``"<label>: peak X N at T
+    ms (off the axis)"``, and the legend moves below the axes to leave them
+    room; returns those labels (for the caption), nothing if none is clipped.
     """
     import numpy as np
     ax = fig.axes[0]
     top = ax.get_ylim()[1]
-    out = []
-    for label, t, N in ((lab, np.asarray(t, dtype=float), np.asarray(N, dtype=float)) for lab, t, N, _ in lines):
-        j = int(np.nanargmax(N)) if N.size else 0
-        if N.size and N[j] > top:
-            out.append((label, float(t[j]), float(N[j])))
-    colours = {lab: c for lab, _, _, c in lines}
+    t_end = max((float(np.max(t)) for _, t, _, _ in lines if np.size(t)), default=1.0) * 1e3
+    out = [(label, colour, tj, Nj) for label, t, N, colour in lines
+           for tj, Nj in _clipped(np.asarray(t, dtype=float), np.asarray(N, dtype=float), top)]
     if out and ax.get_legend() is not None:
         handles, labels = ax.get_legend_handles_labels()
         ax.get_legend().remove()
         fig.legend(handles, labels, loc="outside lower center", ncols=3, frameon=False,
                    fontsize=figures.STYLE["legend.fontsize"])
-    for i, (label, tj, Nj) in enumerate(out):
-        text = f"{label}: peak {Nj:.4g} N at {tj * 1e3:.4g} ms (off the axis)"
-        ax.plot([tj * 1e3], [top], marker="^", ms=6, color=colours[label], clip_on=False, zorder=5)
-        ax.annotate(text, xy=(tj * 1e3, top), xytext=(8, -12 - 11 * i), textcoords="offset points",
-                    fontsize=6.5, color=colours[label], ha="left", va="top", annotation_clip=False,
-                    arrowprops={"arrowstyle": "-", "color": colours[label], "lw": 0.6})
-    return [f"{label} {Nj:.4g} N at {tj * 1e3:.4g} ms" for label, tj, Nj in out]
+    for i, (label, colour, tj, Nj) in enumerate(sorted(out, key=lambda x: x[2])):
+        right = tj * 1e3 > 0.6 * t_end       # near the right edge the label goes to the left of the peak
+        ax.plot([tj * 1e3], [top], marker="^", ms=6, color=colour, clip_on=False, zorder=5)
+        ax.annotate(f"{label}: peak {Nj:.4g} N at {tj * 1e3:.4g} ms (off the axis)", xy=(tj * 1e3, top),
+                    xytext=(-8 if right else 8, -12 - 11 * i), textcoords="offset points", fontsize=6.5,
+                    color=colour, ha="right" if right else "left", va="top", annotation_clip=False,
+                    arrowprops={"arrowstyle": "-", "color": colour, "lw": 0.6})
+    return [f"{label} {Nj:.4g} N at {tj * 1e3:.4g} ms" for label, _, tj, Nj in sorted(out, key=lambda x: x[2])]
 
 
 _INTRO = (

@@ -17,8 +17,8 @@ import numpy as np
 from ...plotting import figures
 from ...errors import SimulationError, SolverError
 from ..blocks import Finding, Heading, Section, Table, Text, fmt
-from ..variants import (CONSTANT_FACTOR, claim_design, final_critical_mass, final_critical_offset, need, settled,
-                        variants)
+from ..variants import (CONSTANT_FACTOR, claim_design, final_critical_mass, final_critical_offset, need,
+                        preview_variant, settled, variants)
 
 __all__ = ["section_offsets", "compute_offsets", "format_offsets", "OffsetsData", "DesignOffsets",
            "offset_grid", "legend_with_critical_offsets"]
@@ -137,7 +137,7 @@ def _controller_curve(ctx, d, kind, dv, cgrid, crit, progress) -> dict:
              "settle_time": [s["settle_time"] for s in res],
              "final_mode": [s["final_mode"] for s in res],
              "stopped": [s["stopped"] for s in res],
-             "settled_force_c0": settled(dv, 0.0),
+             "settled_force_c0": settled(dv, 0.0) if kind != "preview" else None,
              "normal_force": dv.controller.normal_force if kind == "constant" else None}
     cc, status = crit
     held_to, drop_from = _bracket(cgrid, curve["held"])
@@ -187,8 +187,9 @@ def _mass_robustness(d, box) -> dict:
 
 
 def _design_offsets(ctx, d, nc: int, nmc: int, nmm: int, progress) -> DesignOffsets:
-    vs = variants(d)
-    crit = {k: final_critical_offset(dv) for k, dv, _ in vs}
+    vs = variants(d) + [("preview", *preview_variant(d))]
+    # the preview law's settled force follows its online estimates: there is no closed form to set beside it
+    crit = {k: final_critical_offset(dv) if k != "preview" else (None, "no_closed_form") for k, dv, _ in vs}
     cgrid = offset_grid(d, [c for c, _ in crit.values()], nc)
     curves = {kind: _controller_curve(ctx, d, kind, dv, cgrid, crit[kind], progress) for kind, dv, ov in vs}
     cfine = np.linspace(cgrid[0], cgrid[-1], 401)
@@ -404,7 +405,10 @@ def _findings(d, curves, rob):
         lab = figures.CONTROLLER_LABEL.get(kind, kind)
         cc = v["critical_analytic"]
         grid = _grid_text(d, v)
-        if cc is None:
+        if v["critical_status"] == "no_closed_form":
+            out.append(Finding(f"`{d.name}`: the {lab}, with its online CoM and mass estimates and friction probe, "
+                               f"{grid}."))
+        elif cc is None:
             out.append(Finding(f"`{d.name}`: the {lab} holds at every |c| < b/2 by the closed form; {grid}."))
         elif v["critical_status"] == "never":
             out.append(Finding(f"`{d.name}`: the {lab} settles below N_min even at c = 0 "

@@ -1,8 +1,8 @@
 """Report section: tuned gains, their exact validation, and the linear analysis of the force loop.
 
-The paper's force law is tuned once per report (:func:`safegrasp.tuning.tune`
-on the symbolic CasADi closed loop, IPOPT, validated on >= 200 exact
-simulations), on the first design that moves its jaws (else the first
+The paper's force law is tuned once per report (:func:`safegrasp.tuning.tune`:
+exact batch simulations and CasADi trust-region steps, validated on >= 200
+exact simulations), on the first design that moves its jaws (else the first
 feedback design): the harder task.  The tuned gains then stand beside the
 paper's in section "Lower bounds against controllers" for every design.
 The stick-mode force loop is analysed with python-control for the paper's
@@ -25,13 +25,13 @@ from ...tuning.tune import tune
 __all__ = ["section_tuning", "compute_tuning", "format_tuning", "TuningData", "TuningFailure", "tuning_design",
            "tuned", "tuned_variant", "prefetch"]
 
-#: Quick mode: one start and a short continuation (tests); the full report uses tune()'s defaults.
-QUICK = dict(n_starts=1, eps_schedule=(1e-2, 1e-3), max_iter=20, refine_iter=10)
+#: Quick mode: a coarser grid and the least validation (tests); the full report uses tune()'s defaults.
+QUICK = dict(n_grid=4, validation_scenarios=200)
 
 
 def tuning_design(designs):
     """The design the report tunes on: the first feedback design that moves its jaws, else the first feedback one."""
-    fb = [d for d in designs if d.controller.kind in ("force", "limit_surface")]
+    fb = [d for d in designs if d.controller.kind in ("force", "limit_surface", "preview")]
     moving = [d for d in fb if d.motion.kind != "stationary"]
     return (moving or fb or [None])[0]
 
@@ -157,7 +157,7 @@ def _linear_analyses(ctx, gains: dict) -> dict:
     """The stick loop of every feedback design with each set of ``k_N`` in ``gains`` (label -> k_N)."""
     out = {}
     for dd in ctx.designs:
-        if dd.controller.kind not in ("force", "limit_surface"):
+        if dd.controller.kind not in ("force", "limit_surface", "preview"):
             continue
         ctx.status(f"linear analysis: {dd.name}")
         for lab, kN in gains.items():
@@ -201,7 +201,7 @@ def _tuning_blocks(ctx, data: TuningData) -> list:
         "`|rotation| <= rot_tol`, and to a stable sampled stick loop with the required modulus margin. The closed "
         "loop is a symbolic CasADi model with a smooth surrogate of the exact friction step (smoothing driven "
         "down by continuation), differentiated algorithmically and solved by IPOPT from several starts including "
-        f"the paper's gains. Status: `{s['status']}`, {fmt(s['solve_time'], 's', 3)}"
+        f"the paper's gains. Status: `{s['status']}`, {s['evaluations']} candidates scored in the exact simulator"
         + (" (quick mode: one start, short continuation)." if data.quick else "."))]
     blocks.append(Table(["gains", "k_N (m/(N s))", "k_mu", "v (m/s)", "v/k_N (N)"],
                         [["paper (k_N read as +0.75)", fmt(PAPER_GAINS["k_N"]), fmt(PAPER_GAINS["k_mu"]),
