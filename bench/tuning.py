@@ -79,7 +79,7 @@ def _line(name, g, v, secs, evals):
     s = v.summary()
     peak = f", worst peak {s['peak_force_max']:.4g} N (limit {s['crush_limit']:g})" if s["crush_limit"] else ""
     print(f"  {name:9s} {statistics.median(secs):7.2f} s (runs {', '.join(f'{x:.1f}' for x in secs)}), "
-          f"{evals} candidates; validated objective {v.mean_ratio:.5f}, {v.violations} of {v.scenarios} violate"
+          f"{evals} candidates; validated objective {v.mean_ratio:.6f}, {v.violations} of {v.scenarios} violate"
           f"{peak}; gains k_N {g['k_N']:.4g}, k_mu {g['k_mu']:.4g}, v {g['v']:.4g}")
 
 
@@ -104,7 +104,7 @@ def main():
             _line(who, *res[who])
         t, b = res["tune"], res["baseline"]
         print(f"  tune/baseline: time {statistics.median(t[2]) / statistics.median(b[2]):.3f}, objective "
-              f"{t[1].mean_ratio / b[1].mean_ratio:.5f}; violations {t[1].violations} vs {b[1].violations}")
+              f"{t[1].mean_ratio / b[1].mean_ratio:.6f}; violations {t[1].violations} vs {b[1].violations}")
 
 
 if __name__ == "__main__":

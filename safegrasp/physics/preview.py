@@ -91,7 +91,7 @@ def envelope(t, horizon, seg_t, seg_v, seg_a, k_mu, m, c, mu, b, g, slip_target,
     for j in range(n):
         t0 = seg_t[j]
         t1 = seg_t[j + 1] if j + 1 < n else math.inf
-        if t1 < t or t0 > t + horizon:
+        if t1 <= t or t0 > t + horizon:     # a piece that ended at t needs nothing more
             continue
         a = seg_a[j]
         r = k_mu * 0.5 * m * abs(g + a) / mu * f

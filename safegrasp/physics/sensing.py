@@ -11,10 +11,16 @@ The controller reads a sample ``sensor.delay`` after it was taken.
 
 Noise is counter-based: the noise of channel ``ch`` (0 ``N``, 1 ``F``, 2
 ``M_o``) in sample ``j`` (the sample taken at ``t = j/sensor.rate``) is a
-fixed function of ``(seed, j, ch)`` -- a SplitMix64 hash turned into a
-normal deviate by Box-Muller.  The same seed therefore gives the same noise
-whatever else runs, in one process or many, and a delay or a slower
-controller reads exactly the samples it would have read.
+fixed function of ``(seed, j, ch)``.  The pair ``(j, ch)`` picks a stream of
+SplitMix64 words (hashes of ``(seed, j, ch)`` and a word counter), and the
+words are turned into an exact standard normal deviate by the ziggurat
+method (Marsaglia and Tsang, 2000, in Doornik's 2005 form with the layer
+index and the uniform taken from separate bits of a word): 128 layers, one
+word and a table look-up for 98.8 % of deviates, an exponential-wedge or
+tail test (more words of the same stream) for the rest.  The same seed
+therefore gives the same noise whatever else runs, in one process or many,
+and a delay or a slower controller reads exactly the samples it would have
+read; a sample nobody reads need not be drawn.
 """
 from __future__ import annotations
 
@@ -25,7 +31,7 @@ from numba import njit
 
 from ..util import jitcache
 
-__all__ = ["normal_deviate", "quantise", "noise_stream_seed"]
+__all__ = ["normal_deviate", "noise_key", "keyed_deviate", "quantise", "noise_stream_seed"]
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -41,20 +47,71 @@ def _mix(z):
 
 
 @njit(cache=True, nogil=True)
-def _uniform(key, counter):
-    """A uniform deviate in (0, 1) from a SplitMix64 stream ``key`` at position ``counter``."""
-    z = _mix(key + (np.uint64(counter) + np.uint64(1)) * _GOLDEN)
-    return (float(z >> np.uint64(11)) + 0.5) * _TWO53
+def _word(stream, k):
+    """Word ``k`` (>= 1) of the SplitMix64 stream seeded with ``stream``."""
+    return _mix(stream + np.uint64(k) * _GOLDEN)
+
+
+@njit(cache=True, nogil=True)
+def _unit(w):
+    """The top 53 bits of ``w`` as a uniform deviate in (0, 1)."""
+    return (float(w >> np.uint64(11)) + 0.5) * _TWO53
+
+
+def _ziggurat_tables(n=128, r=3.442619855899, v=9.91256303526217e-3):
+    """Layer edges ``x[0..n]`` and rectangle ratios ``x[i+1]/x[i]`` of the normal ziggurat (Doornik 2005)."""
+    f = lambda x: math.exp(-0.5 * x * x)          # noqa: E731
+    x = np.empty(n + 1)
+    x[0], x[1], x[n] = v / f(r), r, 0.0
+    for i in range(2, n):
+        x[i] = math.sqrt(-2.0 * math.log(v / x[i - 1] + f(x[i - 1])))
+    return x, x[1:] / x[:-1], r
+
+
+_ZX, _ZR, _ZTAIL = _ziggurat_tables()
+_LAYER = np.uint64(127)
+
+
+@njit(cache=True, nogil=True)
+def noise_key(seed):
+    """The key of the noise ``seed`` (an int >= 0): what :func:`keyed_deviate` takes, computed once per run."""
+    return _mix(np.uint64(seed) + _GOLDEN)
 
 
 @njit(cache=True, nogil=True)
 def normal_deviate(seed, sample, channel):
-    """Standard normal deviate of ``channel`` in ``sample`` for the noise ``seed`` (all ints >= 0)."""
-    key = _mix(np.uint64(seed) + _GOLDEN)
-    c = np.uint64(2) * (np.uint64(3) * np.uint64(sample) + np.uint64(channel))
-    u1 = _uniform(key, c)
-    u2 = _uniform(key, c + np.uint64(1))
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+    """Standard normal deviate of ``channel`` in ``sample`` for the noise ``seed`` (all ints >= 0; exact)."""
+    return keyed_deviate(noise_key(seed), sample, channel)
+
+
+@njit(cache=True, nogil=True)
+def keyed_deviate(key, sample, channel):
+    """:func:`normal_deviate` from the seed's :func:`noise_key`."""
+    # word 0 hashes (seed, sample, channel); the words after it are a SplitMix64 stream seeded with it.
+    # (the cast: a key passed from Python arrives as int64, and int64 + uint64 would be float64 in numba)
+    w0 = _mix(np.uint64(key) + (np.uint64(3) * np.uint64(sample) + np.uint64(channel) + np.uint64(1)) * _GOLDEN)
+    w = w0
+    k = 0
+    while True:
+        k += 1
+        i = int(w & _LAYER)                          # the layer from the low bits, the uniform from the high
+        u = 2.0 * _unit(w) - 1.0
+        if abs(u) < _ZR[i]:
+            return u * _ZX[i]                        # inside the layer's rectangle
+        if i == 0:                                   # the base layer's tail beyond r (Marsaglia 1964)
+            while True:
+                xt = math.log(_unit(_word(w0, k))) / _ZTAIL
+                yt = math.log(_unit(_word(w0, k + 1)))
+                k += 2
+                if -2.0 * yt >= xt * xt:
+                    return xt - _ZTAIL if u < 0.0 else _ZTAIL - xt
+        x = u * _ZX[i]
+        f0 = math.exp(-0.5 * (_ZX[i] * _ZX[i] - x * x))
+        f1 = math.exp(-0.5 * (_ZX[i + 1] * _ZX[i + 1] - x * x))
+        if f1 + _unit(_word(w0, k)) * (f0 - f1) < 1.0:
+            return x                                 # under the density in the layer's wedge
+        w = _word(w0, k + 1)
+        k += 1
 
 
 @njit(cache=True, nogil=True)

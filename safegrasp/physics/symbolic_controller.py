@@ -263,7 +263,7 @@ def _envelope(t, horizon, reqs, R, lead, rate_inf):
     t_end, t_lead = t + horizon, t + lead
     reaches = [0.0]
     for t0, t1, r, imp in reqs:
-        active = _and(True if t1 == math.inf else t1 >= t, t0 <= t_end)
+        active = _and(True if t1 == math.inf else t1 > t, t0 <= t_end)
         reaches.append(_reach(active, r, t0, t, t_lead, R, lead, rate_inf))
         if imp is not None:
             r_imp, on, lasts_to = imp

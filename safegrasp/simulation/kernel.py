@@ -44,7 +44,7 @@ from ..physics.controllers import (COM_ESTIMATORS, CONSTANT, CONTROLLERS, PREVIE
                                    controller_step, feedback_step)
 from ..physics.drive import jaw_step, stall
 from ..physics.estimators import ESTIMATORS
-from ..physics.sensing import normal_deviate, quantise
+from ..physics.sensing import keyed_deviate, noise_key, quantise
 from ..util import jitcache
 
 __all__ = ["pack", "run", "jaw_velocity_grid", "P_FIELDS", "Q_FIELDS", "S_FIELDS", "H_FIELDS", "CL_FIELDS",
@@ -180,13 +180,13 @@ def jaw_velocity_grid(seg_t, seg_v, seg_a, h, n):
 
 
 @njit(cache=True, nogil=True)
-def _sample(j, seed, sN, sM, qF, qM, Nf, Ff, Mf):
+def _sample(j, key, sN, sM, qF, qM, Nf, Ff, Mf):
     """Sample ``j`` of the sensor: noise and quantisation on the filtered signals ``(N, F, M_o)``."""
     if sN > 0.0:
-        Nf = Nf + sN * normal_deviate(seed, j, 0)
-        Ff = Ff + sN * normal_deviate(seed, j, 1)
+        Nf = Nf + sN * keyed_deviate(key, j, 0)
+        Ff = Ff + sN * keyed_deviate(key, j, 1)
     if sM > 0.0:
-        Mf = Mf + sM * normal_deviate(seed, j, 2)
+        Mf = Mf + sM * keyed_deviate(key, j, 2)
     return quantise(Nf, qF), quantise(Ff, qF), quantise(Mf, qM)
 
 
@@ -236,7 +236,13 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
     Ff = r0[2]
     Mf = r0[3] + c * r0[2]
     sN, sM, qF, qM = P[21], P[22], P[23], P[24]
-    Nm, Fm, Mm = _sample(0, seed, sN, sM, qF, qM, Nf, Ff, Mf)
+    key = noise_key(seed)
+    Nm, Fm, Mm = _sample(0, key, sN, sM, qF, qM, Nf, Ff, Mf)
+    # what the sensor reads is used only by the controller and the history: a constant grip run without one
+    # need not draw it (the noise is counter-based, so nothing else changes)
+    read = closed or record
+    ideal_sensor = sN == 0.0 and sM == 0.0 and qF == 0.0 and qM == 0.0 and d == 0
+    ideal_drive = tau == 0.0 and math.isinf(a_max) and math.isinf(f_max)
     for q in range(d + 1):
         buf[0, q], buf[1, q], buf[2, q] = Nm, Fm, Mm
     newest = 0
@@ -266,8 +272,13 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
             N = N_sched[i - 1]
             x = N / k
         elif closed:
-            x, xd = jaw_step(x, xd, u, h, tau, lag, a_max)
-            x, xd, N = stall(x, xd, k, f_max)
+            if ideal_drive:    # jaw_step and stall with no lag and no limits, without the calls
+                x += u * h
+                xd = u
+                N = k * x if x > 0.0 else 0.0
+            else:
+                x, xd = jaw_step(x, xd, u, h, tau, lag, a_max)
+                x, xd, N = stall(x, xd, k, f_max)
         Vt, j = _jaw_velocity(t, j, seg_t, seg_v, seg_a, eps)
         dV = Vt - V_prev
         V_prev = Vt
@@ -287,10 +298,16 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
         if to_sample == 0:
             to_sample = s_every
             j_sample += 1
-            newest = newest + 1 if newest < d else 0
-            buf[0, newest], buf[1, newest], buf[2, newest] = _sample(j_sample, seed, sN, sM, qF, qM, Nf, Ff, Mf)
-            oldest = newest + 1 if newest < d else 0
-            Nm, Fm, Mm = buf[0, oldest], buf[1, oldest], buf[2, oldest]
+            if not read:
+                pass
+            elif ideal_sensor:
+                Nm, Fm, Mm = Nf, Ff, Mf
+            else:
+                newest = newest + 1 if newest < d else 0
+                buf[0, newest], buf[1, newest], buf[2, newest] = _sample(j_sample, key, sN, sM, qF, qM, Nf, Ff,
+                                                                         Mf)
+                oldest = newest + 1 if newest < d else 0
+                Nm, Fm, Mm = buf[0, oldest], buf[1, oldest], buf[2, oldest]
         to_call -= 1
         if to_call == 0:
             to_call = every

@@ -103,7 +103,9 @@ def test_data_json_keys_and_strictness(quick_report):
                                                                                      "constant", "tuned")}
     for key in ("bounds_vs_controllers", "tuning", "linear_analysis", "estimator_study"):
         assert key in data
-    assert set(data["critical"]) == {"force", "limit_surface", "constant"}
+    assert set(data["critical"]) == {"force", "limit_surface", "constant", "preview"}
+    # the preview law's settled force follows its online estimates: no closed-form critical offset
+    assert data["critical"]["preview"]["analytic"] is None and "simulated" not in data["critical"]["preview"]
     assert all(isinstance(f, str) and re.search(r"\d", f) for f in data["findings"])
 
 

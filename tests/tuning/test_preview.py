@@ -53,19 +53,33 @@ def test_probe_finds_the_friction_at_rest_and_the_law_then_holds_near_the_bound(
         r1 = sg.simulate(d.replace({"contact.friction": mu}))
         s0, s1 = r0.summary(), r1.summary()
         assert s0["held"] and s1["held"] and s1["max_abs_slip"] < 5e-4
-        # without the probe it holds what the lowest friction of the set needs; with it, what this one needs
-        assert s1["final_normal_force"] < s0["final_normal_force"]
+        # without the probe it holds what the highest friction it has seen in stick needs (about 0.393 on this
+        # lift); with it, what this friction needs: less once mu lies above that, never materially more
+        assert s1["final_normal_force"] <= s0["final_normal_force"] * (1.0 + 1e-3)
+        if mu >= 0.4:
+            assert s1["final_normal_force"] < s0["final_normal_force"] - 0.1
         assert r1.mu_hat[-1] == pytest.approx(mu, rel=0.03)
-        assert s1["final_normal_force"] == pytest.approx(n_min(0.0, 0.001, 1.0, mu, 0.2), rel=0.03)
+        # at rest the law settles at its envelope plus the paper's offset v/k_N (docs/physics.md section 4)
+        settled = n_min(0.0, 0.001, 1.0, mu, 0.2) + d.controller.v / d.controller.k_N
+        assert s1["final_normal_force"] == pytest.approx(settled, rel=0.01)
 
 
 def test_preview_preloads_before_an_ideal_velocity_step():
+    # a drive that raises the grip at most R = k*max_speed = 500 N/s must start ~13 ms ahead of the step at 0.1 s
     d = sg.load_design(DESIGNS / "paper_moving.toml", {**PREVIEW, "controller.k_N": 0.5, "controller.v": 0.05,
-                                                       "controller.horizon": 0.05, "estimator.com": "worst_case"})
+                                                       "controller.horizon": 0.05, "estimator.com": "worst_case",
+                                                       "actuator.max_speed": 0.05,
+                                                       "actuator.initial_normal_force": 13.0})
     r = sg.simulate(d)
-    before = r.N[(r.t > 0.09) & (r.t < 0.1)]
-    assert np.min(before) > 1.5 * n_min(0.0, 0.001, 1.0, 0.4, 0.2)   # squeezed ahead of the impulse
-    assert r.summary()["held"] and r.summary()["max_abs_slip"] < 2e-3
+    at = lambda s: r.N[np.searchsorted(r.t, s)]          # noqa: E731
+    hold, need = at(0.05), at(0.1)                       # the grip of the rest, and the step's
+    assert need > 1.4 * hold
+    start = (need - hold) / 500.0                        # the latest a 500 N/s ramp can start
+    assert at(0.1 - start - 2e-3) == pytest.approx(hold, rel=1e-9)          # not squeezed before it must
+    assert at(0.1 - start + 2e-3) > hold + 0.5                              # but squeezed ahead of the impulse
+    assert at(0.0995) > need - 500.0 * 0.0005 - 0.2
+    s = r.summary()
+    assert s["held"] and s["max_abs_slip"] < 1e-3
 
 
 @pytest.mark.parametrize("over,words", [

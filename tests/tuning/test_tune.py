@@ -13,6 +13,7 @@ from safegrasp.cli.common import jsonable
 from safegrasp.tuning.smooth_model import ClosedLoopModel, smooth_step_function
 from safegrasp.physics.contact import n_min, n_req, prox_step
 from safegrasp.errors import DesignError
+from safegrasp.physics.controllers import PAPER_GAINS
 from safegrasp.bounds.requirement import least_envelope, objective_value, requirement
 from safegrasp.tuning.tune import tune
 from conftest import DESIGNS, run_cli
@@ -221,9 +222,15 @@ def test_tune_limit_surface_beats_feasible_paper_gains(small):
     r = tune(d, controller="limit_surface", n_starts=2)
     s = _check_result(r, d)
     assert r.status == "solved" and s["validation"]["violations"] == 0
-    assert s["paper_validation"]["violations"] == 0, "precondition: the paper's gains are feasible here"
-    assert s["validation"]["mean_ratio"] <= s["paper_validation"]["mean_ratio"]
     assert r.design.controller.kind == "limit_surface"
+    # on scenarios the tuner never saw, the same law with the paper's gains holds too, at a higher mean force
+    dl = d.replace({"controller.kind": "limit_surface"})
+    scen = scn.validation_scenarios(dl, 300, seed=11)
+    lb, _ = scn.lower_bounds(dl, scen)
+    paper = tv.validate(dl, dict(PAPER_GAINS), scen, lb, 2e-3, d.tuning.rot_tol)
+    tuned = tv.validate(dl, r.gains, scen, lb, 2e-3, d.tuning.rot_tol)
+    assert paper.violations == 0, "precondition: the paper's gains are feasible here"
+    assert tuned.violations == 0 and tuned.mean_ratio < paper.mean_ratio
 
 
 def test_a_broken_validation_tightens_and_resolves(small, monkeypatch):

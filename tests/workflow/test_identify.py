@@ -158,7 +158,7 @@ def test_cli_identify(tmp_path, capsys):
     out = json.loads(out)
     assert out["width"] == 0.2 and out["replay"]["residuals"]["F"]["rms"] < 0.05
     assert {p.name for p in (tmp_path / "out").iterdir()} == {"identify.json", "identify.png", "identify.svg",
-                                                              "replay.png", "replay.svg"}
+                                                              "replay.png", "replay.svg", ".safegrasp-manifest.json"}
     code, _, err = cli(capsys, "identify", log)
     assert code == 2 and "--width" in err and err.count("\n") == 1
     code, _, err = cli(capsys, "identify", tmp_path / "missing.csv", "--width", "0.2")

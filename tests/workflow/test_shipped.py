@@ -41,7 +41,7 @@ def test_bad_design_paths(path, word):
 def test_designs_command(capsys):
     assert main(["designs"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert len(lines) == len(shipped_designs()) and lines[-1].startswith("paper_stationary  Paper case 1")
+    assert len(lines) == len(shipped_designs()) and lines[-1].split()[:4] == ["paper_stationary", "Paper", "case", "1"]
     assert main(["designs", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert [d["name"] for d in out["designs"]] == sorted(shipped_designs())

@@ -47,7 +47,7 @@ def wheel(tmp_path_factory):
 def test_wheel_contents(wheel):
     names = zipfile.ZipFile(wheel).namelist()
     assert {f"safegrasp/designs/{p.name}" for p in (ROOT / "designs").iterdir()} <= set(names)
-    assert "safegrasp/py.typed" in names and any(n.endswith(".dist-info/LICENSE") for n in names)
+    assert "safegrasp/py.typed" in names and any(".dist-info/" in n and n.endswith("LICENSE") for n in names)
     assert not any(n.startswith("designs/") or "__pycache__" in n for n in names)
     packages = {str(p.parent.relative_to(ROOT)) for p in (ROOT / "safegrasp").rglob("__init__.py")}
     assert {f"{p}/__init__.py" for p in packages} <= set(names)           # every package, found by setup.py
@@ -62,7 +62,9 @@ def installed(wheel, tmp_path_factory):
     py = venv / "bin" / "python"
     site = Path(sh(py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])", cwd=tmp).strip())
     (site / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")    # numpy, casadi, ... from here
-    sh(sys.executable, "-m", "pip", "--python", py, "install", "--no-deps", "-q", wheel, cwd=tmp)
+    # --ignore-installed: the clone's own install is visible through deps.pth, and pip would otherwise
+    # call the wheel "already satisfied" and install nothing.
+    sh(sys.executable, "-m", "pip", "--python", py, "install", "--no-deps", "--ignore-installed", "-q", wheel, cwd=tmp)
     run = tmp / "run"
     run.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
