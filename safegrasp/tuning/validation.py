@@ -213,8 +213,10 @@ class TuningResult(Display, st.ResultStatus):
         """One line: the gains, how the exact validation went, the status."""
         g, v = self.gains, self.validation
         head = f"tuning {self.status}: gains k_N = {g['k_N']:.4g}, k_mu = {g['k_mu']:.4g}, v = {g['v']:.4g}"
+        crush = ("" if v.crush_limit is None else
+                 f", {v.crushed} crushed, worst peak {float(np.max(v.peak_force)):.4g} N (limit {v.crush_limit:g} N)")
         detail = (f"(held {100 * v.held_fraction:.1f} %, worst |slip| {v.worst_slip * 1e3:.3g} mm, worst "
-                  f"|rotation| {v.worst_rotation:.3g} rad)")
+                  f"|rotation| {v.worst_rotation:.3g} rad{crush})")
         if self.success:
             return (f"{head} meet every constraint in all {v.scenarios} exact validation scenarios {detail}; "
                     f"objective ratio {self.objective_ratio:.5f}")

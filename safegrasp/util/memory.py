@@ -9,6 +9,8 @@ __all__ = ["available_memory", "check_fits", "format_bytes"]
 
 #: Share of the available memory one allocation may take (the rest is the process's and the system's).
 SHARE = 0.5
+#: Below this an allocation is not checked: reading /proc/meminfo would cost more than a short run.
+SMALL = 64 << 20
 
 
 def available_memory() -> int:
@@ -37,6 +39,8 @@ def format_bytes(n: float) -> str:
 
 def check_fits(nbytes: float, key: str, value, what: str, hint: str) -> None:
     """Raise :class:`DesignError` ``key = value: what needs X, Y available; hint`` if ``nbytes`` will not fit."""
+    if nbytes < SMALL:
+        return
     avail = available_memory()
     if nbytes > SHARE * avail:
         from ..design.schema import format_value

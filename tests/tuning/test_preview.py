@@ -135,3 +135,21 @@ def test_bound_refuses_a_crush_limit_below_the_force_the_motion_needs():
     line = p.stderr.strip().splitlines()
     assert len(line) == 1 and "object.max_normal_force = 20 N lies below" in line[0]
     assert "from t = 0.1 s" in line[0] and "1.283 N above the limit" in line[0]
+
+
+def test_tuned_preview_design_holds_the_velocity_step_below_a_30_N_crush_limit():
+    """paper_moving with a 30 N crush limit: the shipped preview design holds within 1 mm and never crushes."""
+    from safegrasp.tuning.scenarios import lower_bounds, validation_scenarios
+    from safegrasp.tuning.validation import validate
+    d = sg.load_design(DESIGNS / "paper_moving_preview.toml")
+    assert d.controller.kind == "preview" and d.object.max_normal_force == 30.0
+    scen = validation_scenarios(d, 200, seed=7)      # not the tuner's own draws
+    lb, _ = lower_bounds(d, scen)
+    g = {k: getattr(d.controller, k) for k in ("k_N", "k_mu", "v")}
+    v = validate(d, g, scen, lb, 1e-3, 0.02)
+    assert v.held_fraction == 1.0 and v.worst_slip <= 1e-3 and v.crushed == 0
+    assert np.max(v.peak_force) <= 30.0
+    # the paper's law on the same scenarios crushes the object
+    paper = validate(d.replace({"controller.kind": "force", "estimator.kind": "max_ratio"}),
+                     {"k_N": 0.75, "k_mu": 1.0, "v": 0.225}, scen, lb, 1e-3, 0.02)
+    assert paper.crushed > 0
