@@ -266,6 +266,9 @@ def _build(given: Mapping[str, Any], source: str | None, name: str) -> Design:
 
 #: Most steps a run may have (far beyond any machine's memory for a history; see ``sim.record_every``).
 MAX_STEPS = 10 ** 12
+#: A run of fewer steps is too short to judge holding: the object has had no time to respond to the grip
+#: (one 0.3 s step "held" the paper's object at 675 N).
+MIN_STEPS = 10
 
 
 def _cross_check(v: dict) -> None:
@@ -312,6 +315,9 @@ def _check_grid(v: dict) -> None:
     if dt > T:
         raise design_error("sim.dt", dt, f"must be <= sim.duration = {T:g} s")
     steps = T / dt
+    if steps < MIN_STEPS * (1 - 1e-9):
+        raise design_error("sim.dt", dt, f"gives duration/dt = {steps:.3g} steps for sim.duration = {T:g} s; a run "
+                                         f"of fewer than {MIN_STEPS} steps is too short to judge holding")
     if not steps <= MAX_STEPS:      # also catches an overflow to inf
         raise design_error("sim.dt", dt, f"gives duration/dt = {steps:.3g} steps for sim.duration = {T:g} s; at "
                                          f"most {MAX_STEPS:.0e} steps are allowed")

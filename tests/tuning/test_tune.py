@@ -255,6 +255,16 @@ def test_a_broken_validation_tightens_and_resolves(small, monkeypatch):
     assert r.n_tuning_scenarios == 10
 
 
+def test_tune_twice_gives_the_same_numbers(small):
+    """Same design, seed and machine: the same gains, objective and validation, to the last bit."""
+    a = tune(small, n_starts=1, scenarios=2, seed=3, validation_scenarios=200)
+    b = tune(small, n_starts=1, scenarios=2, seed=3, validation_scenarios=200)
+    assert a.gains == b.gains and a.objective_ratio == b.objective_ratio
+    sa, sb = a.summary(), b.summary()
+    for k in ("validation", "paper_validation"):
+        assert sa[k] == sb[k]
+
+
 def test_tune_refuses_what_it_cannot_tune(small):
     with pytest.raises(DesignError, match="controller"):
         tune(small, controller="constant")

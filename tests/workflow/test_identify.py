@@ -88,7 +88,8 @@ def test_velocity_step_and_plain_ratio_is_biased():
     # the limit-surface ratio is exact in rotational slip, |F|/N is not (docs/physics.md 2.7)
     rot = r.mode == 4
     assert np.allclose(limit_ratio(r.F[rot], r.M_o[rot], r.N[rot], B), 0.4, rtol=1e-9)
-    assert np.max(np.abs(r.F[rot]) / r.N[rot]) < 0.39
+    plain = np.abs(r.F[rot]) / r.N[rot]
+    assert np.max(plain) < 0.4 - 1e-4 and np.min(plain) < 0.37     # always below mu, by up to 9 % here
 
 
 def test_noise_free_log_is_exact():
