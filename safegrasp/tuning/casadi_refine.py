@@ -163,9 +163,14 @@ def surrogate_step(Z, J, G, z0, zlo, zhi, radius, max_iter: int = 200) -> tuple[
     Returns
     -------
     (z, status)
-        The model's minimiser (``None`` if IPOPT found none) and IPOPT's status.
+        The model's minimiser (``None`` if IPOPT found none) and IPOPT's status
+        (``too_few_points`` or ``nonfinite_model`` when no model was fitted;
+        points with a non-finite score are left out of the fit).
     """
     Z, J, G = np.atleast_2d(Z), np.asarray(J, dtype=float), np.atleast_2d(G)
+    # a point whose run went non-finite has no score to fit: leave it out rather than hand IPOPT a NaN model
+    ok = np.isfinite(J) & np.all(np.isfinite(G), axis=1)
+    Z, J, G = Z[ok], J[ok], G[ok]
     n = Z.shape[1]
     scale = np.maximum(np.asarray(radius, dtype=float), 1e-12)
     X = _features(Z, z0, scale)
@@ -174,6 +179,8 @@ def surrogate_step(Z, J, G, z0, zlo, zhi, radius, max_iter: int = 200) -> tuple[
     d2 = np.sum(((Z - z0) / scale) ** 2, axis=1)
     w = np.sqrt(np.exp(-0.25 * d2))[:, None]
     coef = np.linalg.lstsq(w * X, w * np.column_stack([J, G]), rcond=None)[0]
+    if not np.all(np.isfinite(coef)):
+        return None, "nonfinite_model"
     opti = ca.Opti()
     z = opti.variable(n)
     opti.minimize(_quadratic(coef[:, 0], z, z0, scale, n))

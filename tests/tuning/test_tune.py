@@ -294,3 +294,17 @@ def test_tune_cli_writes_the_tuned_design(small, tmp_path):
     assert text.startswith("# Tuned by `safegrasp tune`") and "# Validation, tuned gains:" in text
     assert "paper's gains" in text and "+ 2 random, seed 0" in text
     assert d.object.mass == small.object.mass and d.sim.dt == small.sim.dt
+
+
+def test_surrogate_step_leaves_out_non_finite_scores():
+    from safegrasp.tuning.casadi_refine import surrogate_step
+    g = np.random.default_rng(0)
+    Z = g.uniform(-1.0, 1.0, (40, 2))
+    J = np.sum((Z - 0.3) ** 2, axis=1)
+    G = (Z[:, :1] - 0.8)                                  # feasible where z0 <= 0.8
+    z, status = surrogate_step(Z, J, G, np.zeros(2), -np.ones(2), np.ones(2), np.ones(2))
+    J2, G2 = J.copy(), G.copy()
+    J2[3], G2[7, 0] = np.nan, np.inf                      # two runs that went non-finite
+    z2, status2 = surrogate_step(Z, J2, G2, np.zeros(2), -np.ones(2), np.ones(2), np.ones(2))
+    assert status == status2 == "Solve_Succeeded" and np.all(np.isfinite(z2))
+    assert z2 == pytest.approx([0.3, 0.3], abs=1e-6) and z == pytest.approx([0.3, 0.3], abs=1e-6)

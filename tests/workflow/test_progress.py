@@ -1,6 +1,8 @@
 """Progress: tqdm behind the old interface, quiet unless someone can see it."""
 import io
 
+import pytest
+
 from safegrasp.util.progress import Progress, interactive
 
 
@@ -30,3 +32,24 @@ def test_unknown_total_and_disabled():
     with Progress(None, "count", enabled=False, stream=s) as p:
         p.update(5)
     assert s.getvalue() == "" and p.n == 5 and p.total is None
+
+
+@pytest.mark.parametrize("cmd", [["simulate"], ["critical"], ["sweep", "--samples", "4"], ["tune"], ["optimize"],
+                                 ["report", "-o", "out"]])
+def test_quiet_and_json_turn_the_bar_off_on_every_long_command(cmd):
+    from safegrasp.cli import build_parser
+    from safegrasp.cli.common import progress_flag
+    p = build_parser()
+    args = [cmd[0], "paper_stationary", *cmd[1:]]
+    assert progress_flag(p.parse_args(args)) is None          # automatic: a terminal only
+    assert progress_flag(p.parse_args([*args, "--quiet"])) is False
+    assert progress_flag(p.parse_args([*args, "-q"])) is False
+    assert progress_flag(p.parse_args([*args, "--json"])) is False
+
+
+def test_quiet_run_prints_only_its_answer(capsys):
+    from safegrasp.cli import main
+    assert main(["critical", "paper_stationary", "--set", "sim.dt=1e-4", "--set", "sim.duration=0.05",
+                 "--param", "object.com_offset", "--quiet"]) == 0
+    out, err = capsys.readouterr()
+    assert out.strip() and err == ""
