@@ -247,7 +247,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
         buf[0, q], buf[1, q], buf[2, q] = Nm, Fm, Mm
     newest = 0
     # counters instead of i % period: integer division costs more than the friction step's arithmetic
-    to_sample, to_call, to_record, j_sample = s_every, every, rec, 0
+    to_sample, to_call, to_record, j_sample, k_call = s_every, every, rec, 0, 0
     u = 0.0
     if closed:
         u = controller_step(cs, P, Q, seg_t, seg_v, seg_a, 0.0, Nm, Fm, Mm)
@@ -319,7 +319,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
                                              vmax)
                     cs[0] = u
                 if record:
-                    k_call = i // every
+                    k_call += 1
                     CL[0, k_call], CL[1, k_call], CL[2, k_call], CL[3, k_call], CL[4, k_call] = t, Nm, Fm, Mm, u
         rows = i
         to_record -= 1
