@@ -27,11 +27,9 @@ import numpy as np
 import safegrasp as sg
 from safegrasp.export import Controller, export_sources
 from safegrasp.export.verify import compile_program, replay_program
+from tuning import PREVIEW          # the preview law of bench/tuning.py: the same starting design
 
 ROOT = Path(__file__).resolve().parents[1]
-PREVIEW = {"controller.kind": "preview", "controller.horizon": 0.3, "controller.k_N": 0.02, "controller.k_mu": 1.03,
-           "controller.v": 0.002, "estimator.kind": "limit_surface", "estimator.com": "moment",
-           "controller.probe": 100}
 CASES = [
     ("paper_stationary (force, max_ratio)", "paper_stationary.toml", {}),
     ("lift (limit_surface, known)", "lift.toml", {}),

@@ -128,14 +128,13 @@ def noise_stream_seed(seed: int, index: int) -> int:
     A SplitMix64 hash of the pair, so that every scenario has its own
     stream, reproducible from the design's seed and the scenario's number.
     """
-    mask = (1 << 64) - 1
+    return int(_stream_seed(int(seed), int(index)))
 
-    def mix(z):
-        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & mask
-        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & mask
-        return z ^ (z >> 31)
-    return int(mix((mix((int(seed) + 0x9E3779B97F4A7C15) & mask) + int(index) * 0x9E3779B97F4A7C15) & mask)
-               >> 1)   # kept below 2**63 so that it is a design value (a signed 64-bit int)
+
+@njit(cache=True, nogil=True)
+def _stream_seed(seed, index):
+    # kept below 2**63 so that it is a design value (a signed 64-bit int)
+    return _mix(noise_key(seed) + np.uint64(index) * _GOLDEN) >> np.uint64(1)
 
 
 # numba caches per file; compiled callers embed code from other modules

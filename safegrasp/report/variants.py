@@ -15,8 +15,8 @@ from ..physics import closed_form
 from ..physics.controllers import PAPER_GAINS
 from ..plotting.episodes import slip_episodes, windows
 
-__all__ = ["CONSTANT_FACTOR", "PREVIEW", "preview_variant", "claim_design", "settled", "need", "final_critical_offset",
-           "final_critical_mass", "constant_grip_force", "variant", "variants", "ramp_closed_form", "slip_episodes",
+__all__ = ["CONSTANT_FACTOR", "PREVIEW", "PREVIEW_SETTINGS", "preview_variant", "claim_design", "settled", "need",
+           "final_critical_offset", "final_critical_mass", "constant_grip_force", "variant", "variants", "ramp_closed_form", "slip_episodes",
            "windows"]
 
 #: The constant grip compared with the feedback laws holds this times N_min(c nominal).
@@ -79,6 +79,8 @@ def variants(design: Design) -> list[tuple[str, Design, dict]]:
 #: The preview law the report sets beside the others on a design that has none (docs/physics.md section 8).
 PREVIEW = {"controller.horizon": 0.3, "controller.probe": 100.0, "controller.k_mu": 1.02,
            "estimator.kind": "limit_surface", "estimator.com": "moment"}
+#: The same without its gain: what the preview law is tuned with when a design does not say.
+PREVIEW_SETTINGS = {k: v for k, v in PREVIEW.items() if k != "controller.k_mu"}
 
 
 def preview_variant(design: Design) -> tuple[Design, dict]:

@@ -242,7 +242,6 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
     # need not draw it (the noise is counter-based, so nothing else changes)
     read = closed or record
     ideal_sensor = sN == 0.0 and sM == 0.0 and qF == 0.0 and qM == 0.0 and d == 0
-    ideal_drive = tau == 0.0 and math.isinf(a_max) and math.isinf(f_max)
     for q in range(d + 1):
         buf[0, q], buf[1, q], buf[2, q] = Nm, Fm, Mm
     newest = 0
@@ -272,13 +271,8 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
             N = N_sched[i - 1]
             x = N / k
         elif closed:
-            if ideal_drive:    # jaw_step and stall with no lag and no limits, without the calls
-                x += u * h
-                xd = u
-                N = k * x if x > 0.0 else 0.0
-            else:
-                x, xd = jaw_step(x, xd, u, h, tau, lag, a_max)
-                x, xd, N = stall(x, xd, k, f_max)
+            x, xd = jaw_step(x, xd, u, h, tau, lag, a_max)
+            x, xd, N = stall(x, xd, k, f_max)
         Vt, j = _jaw_velocity(t, j, seg_t, seg_v, seg_a, eps)
         dV = Vt - V_prev
         V_prev = Vt
@@ -325,26 +319,8 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
         to_record -= 1
         if record and (to_record == 0 or i == n):
             to_record = rec
-            H[0, r_out] = t
-            H[1, r_out] = N
-            H[2, r_out] = F
-            H[3, r_out] = Mo
-            H[4, r_out] = w
-            H[5, r_out] = om
-            H[6, r_out] = y
-            H[7, r_out] = th
-            H[8, r_out] = x
-            H[9, r_out] = mu_used
-            H[10, r_out] = mode
-            H[11, r_out] = Vt
-            H[12, r_out] = u_used
-            H[13, r_out] = Nm
-            H[14, r_out] = Fm
-            H[15, r_out] = Mm
-            H[16, r_out] = u
-            H[17, r_out] = cs[2]
-            H[18, r_out] = xd
-            r_out += 1
+            r_out = _record_row(H, r_out, t, N, F, Mo, w, om, y, th, x, mu_used, mode, Vt, u_used, Nm, Fm, Mm, u,
+                                cs[2], xd)
         sumN += N
         sumN2 += N * N
         if N > peakN:
@@ -373,8 +349,8 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
             stop = True
         if stop:
             if record and to_record != rec and i != n:   # the last row stepped is always in the history
-                r_out = _record_last(H, r_out, t, N, F, Mo, w, om, y, th, x, mu_used, mode, Vt, u_used, Nm, Fm,
-                                     Mm, u, cs[2], xd)
+                r_out = _record_row(H, r_out, t, N, F, Mo, w, om, y, th, x, mu_used, mode, Vt, u_used, Nm, Fm,
+                                    Mm, u, cs[2], xd)
             break
     S[2] = rows
     S[3] = N
@@ -395,10 +371,27 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
 
 
 @njit(cache=True, nogil=True)
-def _record_last(H, r, t, N, F, Mo, w, om, y, th, x, mu_hat, mode, Vt, command, Nm, Fm, Mm, u, c_hat, xd):
-    vals = (t, N, F, Mo, w, om, y, th, x, mu_hat, float(mode), Vt, command, Nm, Fm, Mm, u, c_hat, xd)
-    for q in range(len(vals)):
-        H[q, r] = vals[q]
+def _record_row(H, r, t, N, F, Mo, w, om, y, th, x, mu_hat, mode, Vt, command, Nm, Fm, Mm, u, c_hat, xd):
+    """Write history row ``r`` (in the order of :data:`H_FIELDS`); returns ``r + 1``."""
+    H[0, r] = t
+    H[1, r] = N
+    H[2, r] = F
+    H[3, r] = Mo
+    H[4, r] = w
+    H[5, r] = om
+    H[6, r] = y
+    H[7, r] = th
+    H[8, r] = x
+    H[9, r] = mu_hat
+    H[10, r] = mode
+    H[11, r] = Vt
+    H[12, r] = command
+    H[13, r] = Nm
+    H[14, r] = Fm
+    H[15, r] = Mm
+    H[16, r] = u
+    H[17, r] = c_hat
+    H[18, r] = xd
     return r + 1
 
 

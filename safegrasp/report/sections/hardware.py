@@ -27,13 +27,10 @@ from ...tuning.scenarios import lower_bounds, validation_scenarios
 from ...tuning.tune import tune
 from ...tuning.validation import validate
 from ..blocks import Finding, Section, Table, Text, fmt
+from ..variants import PREVIEW_SETTINGS
 
-__all__ = ["section_hardware", "compute_hardware", "format_hardware", "HardwareData", "has_hardware",
-           "PREVIEW_DEFAULTS"]
+__all__ = ["section_hardware", "compute_hardware", "format_hardware", "HardwareData", "has_hardware"]
 
-#: What the preview law is tuned with when the design does not say (horizon s, probe N/s, estimators).
-PREVIEW_DEFAULTS = {"controller.horizon": 0.3, "controller.probe": 100.0, "estimator.kind": "limit_surface",
-                    "estimator.com": "moment"}
 _GAINS = ("k_N", "k_mu", "v")
 
 
@@ -61,7 +58,7 @@ def _controllers(ctx, d) -> list:
     out = [("paper law", "force", d.replace({"controller.kind": "force",
                                               **{f"controller.{k}": paper[k] for k in _GAINS}}))]
     quick = {"n_grid": 4, "validation_scenarios": 200} if ctx.quick else {}
-    base_preview = {k: v for k, v in PREVIEW_DEFAULTS.items() if d.get(k) is None or d.controller.kind != "preview"}
+    base_preview = {k: v for k, v in PREVIEW_SETTINGS.items() if d.get(k) is None or d.controller.kind != "preview"}
     for label, kind, over in (("tuned force law", "force", {}), ("tuned preview law", "preview", base_preview)):
         ctx.status(f"hardware rate: tuning the {kind} law on {d.name}")
         try:
