@@ -8,7 +8,9 @@ Prints the median wall time over repeated runs (compilation excluded) of
 * the same two with the sensor of the hardware loop on (HARDWARE below: white
   noise on N, F and M_o, quantisation, a 2-sample transport delay): goal at most
   1.5x the time of the same case before the hardware loop existed (issue 10;
-  run this script on a checkout of that version for the reference).
+  run this script on a checkout of that version for the reference).  The
+  ratio of the two paper cases is also printed from alternate runs (on a
+  shared VM whose speed drifts, the ratio of separate medians mixes states).
 
 Run: ``python bench/simulate.py [--repeat 30]``.
 """
@@ -18,7 +20,7 @@ import argparse
 from pathlib import Path
 
 import safegrasp as sg
-from timing import timed
+from timing import paired_ratio, timed
 from safegrasp.physics.contact import n_min
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,8 +43,8 @@ def main():
     paper_hw, hold_hw = paper.replace(HARDWARE), hold.replace(HARDWARE_HOLD)
     from safegrasp.simulation import kernel
     P, Q, seg = kernel.pack(paper)
-    H = kernel.new_history(int(Q[3]))
-    CL = kernel.new_controller_log(int(Q[3]), int(Q[2]))
+    H = kernel.new_history(int(Q[3]), int(Q[7]))
+    CL = kernel.new_controller_log(int(Q[3]), int(Q[2]), int(Q[7]))
     S = kernel.new_summary()
     rows = [
         ("paper case 1 (30 000 steps, closed loop)", lambda: sg.simulate(paper), 50e-3),
@@ -59,6 +61,9 @@ def main():
         g = f"{goal * 1e3:.0f} ms" if goal else ""
         ok = "" if goal is None else ("  ok" if med <= goal else "  OVER GOAL")
         print(f"{name:<48} {med * 1e3:8.3f}ms {lo * 1e3:8.3f}ms {hi * 1e3:8.3f}ms {g:>8}{ok}")
+    ratio = paired_ratio(lambda: sg.simulate(paper), lambda: sg.simulate(paper_hw), 10 * a.repeat)
+    print(f"paper case 1 with the hardware sensor / without, timed in alternation: {ratio:.3f} (without it the "
+          "case runs as fast as before the hardware loop, README: the goal is <= 1.5)")
     r = sg.simulate(paper).summary()
     print(f"paper case 1: held={r['held']} final N={r['final_normal_force']:.6f} N "
           f"(expect {9.81 / 0.8 + 0.3:.6f})")

@@ -42,7 +42,7 @@ __all__ = [
 MODES = ("stick", "incipient_translational", "incipient_rotational", "translational_slip", "rotational_slip")
 STICK, INCIPIENT_TRANSLATIONAL, INCIPIENT_ROTATIONAL, TRANSLATIONAL_SLIP, ROTATIONAL_SLIP = range(5)
 
-_JIT = dict(cache=True, nogil=True)
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
 # --------------------------------------------------------------------------
@@ -165,7 +165,9 @@ def _stick_mode(F, Mo, N, mu, b, tol):
     return INCIPIENT_ROTATIONAL
 
 
-@njit(**_JIT)
+# inlined into its callers (numba IR): the simulator's step is a chain of dependent operations, and a call with
+# its spills and returned tuple sits on that chain (measured: ~0.1 ms of a 30 000-step run)
+@njit(**_JIT, inline="always")
 def prox_step(w_hat, om_hat, N, m, I, mu, b, c, h, tol):
     """One exact (Moreau-Jean) velocity step of the grasp.
 

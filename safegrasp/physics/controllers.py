@@ -52,7 +52,7 @@ COM_ESTIMATORS = ("worst_case", "moment")
 #: The paper's gains with k_N read as +0.75 (see the module docstring).
 PAPER_GAINS = {"k_N": 0.75, "k_mu": 1.0, "v": 0.225}
 
-_JIT = dict(cache=True, nogil=True)
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
 @njit(**_JIT)

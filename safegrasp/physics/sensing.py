@@ -6,7 +6,7 @@ The sensor sees the friction wrench of one jaw and its normal force (``N``,
 applied on the simulator's grid).  It samples every ``sensor.rate``; each
 sample carries independent white Gaussian noise (``noise_force`` on ``N``
 and ``F``, ``noise_moment`` on ``M_o``) and is then quantised to steps of
-``resolution_force`` / ``resolution_moment`` (mid-tread: ``q*round(x/q)``).
+``resolution_force`` / ``resolution_moment`` (mid-tread: ``q*floor(x/q + 1/2)``).
 The controller reads a sample ``sensor.delay`` after it was taken.
 
 Noise is counter-based: the noise of channel ``ch`` (0 ``N``, 1 ``F``, 2
@@ -16,7 +16,7 @@ SplitMix64 words (hashes of ``(seed, j, ch)`` and a word counter), and the
 words are turned into an exact standard normal deviate by the ziggurat
 method (Marsaglia and Tsang, 2000, in Doornik's 2005 form with the layer
 index and the uniform taken from separate bits of a word): 128 layers, one
-word and a table look-up for 98.8 % of deviates, an exponential-wedge or
+word and a table look-up for 97.2 % of deviates, an exponential-wedge or
 tail test (more words of the same stream) for the rest.  The same seed
 therefore gives the same noise whatever else runs, in one process or many,
 and a delay or a slower controller reads exactly the samples it would have
@@ -31,7 +31,7 @@ from numba import njit
 
 from ..util import jitcache
 
-__all__ = ["normal_deviate", "noise_key", "keyed_deviate", "quantise", "noise_stream_seed"]
+__all__ = ["normal_deviate", "noise_key", "keyed_deviate", "fill_deviates", "quantise", "noise_stream_seed"]
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -39,20 +39,20 @@ _M2 = np.uint64(0x94D049BB133111EB)
 _TWO53 = 1.0 / 9007199254740992.0
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _mix(z):
     z = (z ^ (z >> np.uint64(30))) * _M1
     z = (z ^ (z >> np.uint64(27))) * _M2
     return z ^ (z >> np.uint64(31))
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _word(stream, k):
     """Word ``k`` (>= 1) of the SplitMix64 stream seeded with ``stream``."""
     return _mix(stream + np.uint64(k) * _GOLDEN)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _unit(w):
     """The top 53 bits of ``w`` as a uniform deviate in (0, 1)."""
     return (float(w >> np.uint64(11)) + 0.5) * _TWO53
@@ -69,22 +69,23 @@ def _ziggurat_tables(n=128, r=3.442619855899, v=9.91256303526217e-3):
 
 
 _ZX, _ZR, _ZTAIL = _ziggurat_tables()
+_ZF = np.exp(-0.5 * _ZX * _ZX)                  # the density (unnormalised) at the layer edges
 _LAYER = np.uint64(127)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def noise_key(seed):
     """The key of the noise ``seed`` (an int >= 0): what :func:`keyed_deviate` takes, computed once per run."""
     return _mix(np.uint64(seed) + _GOLDEN)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def normal_deviate(seed, sample, channel):
     """Standard normal deviate of ``channel`` in ``sample`` for the noise ``seed`` (all ints >= 0; exact)."""
     return keyed_deviate(noise_key(seed), sample, channel)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def keyed_deviate(key, sample, channel):
     """:func:`normal_deviate` from the seed's :func:`noise_key`."""
     # word 0 hashes (seed, sample, channel); the words after it are a SplitMix64 stream seeded with it.
@@ -106,19 +107,58 @@ def keyed_deviate(key, sample, channel):
                 if -2.0 * yt >= xt * xt:
                     return xt - _ZTAIL if u < 0.0 else _ZTAIL - xt
         x = u * _ZX[i]
-        f0 = math.exp(-0.5 * (_ZX[i] * _ZX[i] - x * x))
-        f1 = math.exp(-0.5 * (_ZX[i + 1] * _ZX[i + 1] - x * x))
-        if f1 + _unit(_word(w0, k)) * (f0 - f1) < 1.0:
+        if _ZF[i + 1] + _unit(_word(w0, k)) * (_ZF[i] - _ZF[i + 1]) < math.exp(-0.5 * x * x):
             return x                                 # under the density in the layer's wedge
         w = _word(w0, k + 1)
         k += 1
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
+def fill_deviates(key, j0, out, words):
+    """``out[s, ch] = keyed_deviate(key, j0 + s, ch)`` for every sample ``s`` and channel ``ch`` of ``out``.
+
+    ``out``: a C-contiguous ``(B, 3)`` float array; ``words``: a scratch
+    uint64 array of ``3*B``.  The same numbers as :func:`keyed_deviate`, a
+    block at a time: the first words of all ``3*B`` deviates are hashed in
+    one loop and the rectangle test that decides 97.2 % of them made in a
+    second (both without branches, so the compiler vectorises them); the
+    rest are left NaN there and drawn by :func:`keyed_deviate`, which repeats
+    the test on the same word.
+    """
+    o = out.reshape(-1)
+    # deviate (s, ch) hashes the counter 3*(j0 + s) + ch + 1, and 3*s + ch is its index q in `o`
+    _hash_words(np.uint64(key) + (np.uint64(3) * np.uint64(j0) + np.uint64(1)) * _GOLDEN, words)
+    _rectangles(words, o)
+    for q in range(o.size):
+        if o[q] != o[q]:
+            o[q] = keyed_deviate(key, j0 + q // 3, q % 3)
+
+
+# the two loops as functions of their own: written inline in fill_deviates, the compiler left the second one
+# scalar (measured: the vectorised form makes a noisy paper-case run 2 % faster)
+@njit(cache=True, nogil=True, error_model="numpy")
+def _hash_words(k0, words):
+    for q in range(words.size):
+        words[q] = _mix(k0 + np.uint64(q) * _GOLDEN)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _rectangles(words, o):
+    for q in range(o.size):
+        w = words[q]
+        i = w & _LAYER
+        u = 2.0 * _unit(w) - 1.0
+        x = u * _ZX[i]
+        o[q] = x if abs(u) < _ZR[i] else np.nan
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def quantise(x, step):
-    """Mid-tread quantisation ``step*round(x/step)`` (``step = 0``: none)."""
+    """Mid-tread quantisation ``step*floor(x*(1/step) + 1/2)`` (``step = 0``: none); a whole multiple of ``step``."""
     if step > 0.0:
-        return step * math.floor(x / step + 0.5)
+        # by the reciprocal: in a loop over samples the compiler hoists 1/step, and a product costs a
+        # fraction of a division; np.floor stays a float (math.floor would round-trip through an int64)
+        return step * np.floor(x * (1.0 / step) + 0.5)
     return x
 
 
@@ -131,7 +171,7 @@ def noise_stream_seed(seed: int, index: int) -> int:
     return int(_stream_seed(int(seed), int(index)))
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _stream_seed(seed, index):
     # kept below 2**63 so that it is a design value (a signed 64-bit int)
     return _mix(noise_key(seed) + np.uint64(index) * _GOLDEN) >> np.uint64(1)

@@ -4,9 +4,11 @@ and the batch simulator.
 A design is packed into a float vector ``P`` and an int vector ``Q`` (see
 :func:`pack`); :func:`run` steps one scenario and fills a summary vector
 ``S`` (and, if asked, the time histories ``H`` and the controller's log
-``CL``).  Keeping the loop in one compiled function is what makes a 30 000-step
-closed loop take milliseconds, and lets the batch simulator call exactly the
-same code per scenario.
+``CL``; when the controller is called at exactly the kept rows, its log is
+part of the history and ``CL`` is not written, see :func:`log_in_history`).
+Keeping the loop in one compiled function is what makes a 30 000-step closed
+loop take milliseconds, and lets the batch simulator call exactly the same
+code per scenario.
 
 Time discretisation (step ``h``, rows ``i = 1..n`` at ``t_i = i*h``;
 docs/physics.md sections 3.5 and 7):
@@ -19,7 +21,8 @@ docs/physics.md sections 3.5 and 7):
    ``V(t_i) - V(t_{i-1})``;
 3. positions ``y_i = y_{i-1} + h*w_i``, ``theta_i = theta_{i-1} + h*om_i``;
 4. the sensor's analog low-pass, then, every sensor period, a sample with
-   noise and quantisation into the delay line;
+   noise and quantisation into the delay line (the noise drawn, and the
+   delay line kept, a block of :data:`NOISE_BLOCK` samples at a time);
 5. every controller period the controller reads the sample that has
    arrived (``sensor.delay`` after it was taken), updates its estimates and
    sets ``u`` for the steps that follow (zero-order hold;
@@ -44,11 +47,11 @@ from ..physics.controllers import (COM_ESTIMATORS, CONSTANT, CONTROLLERS, PREVIE
                                    controller_step, feedback_step)
 from ..physics.drive import jaw_step, stall
 from ..physics.estimators import ESTIMATORS
-from ..physics.sensing import keyed_deviate, noise_key, quantise
+from ..physics.sensing import fill_deviates, keyed_deviate, noise_key, quantise
 from ..util import jitcache
 
 __all__ = ["pack", "run", "jaw_velocity_grid", "P_FIELDS", "Q_FIELDS", "S_FIELDS", "H_FIELDS", "CL_FIELDS",
-           "new_summary", "new_history", "new_controller_log", "history_rows", "controller_calls",
+           "new_summary", "new_history", "new_controller_log", "history_rows", "controller_calls", "log_in_history",
            "NO_SCHEDULE", "OK", "NONFINITE", "NOT_STOPPED", "STOP_SLIP", "STOP_ROTATION"]
 
 #: Names of the entries of the parameter vector ``P``.
@@ -65,7 +68,7 @@ S_FIELDS = ("status", "stopped", "rows", "final_N", "peak_N", "slip", "rotation"
             "final_mode", "mean_N", "final_mu_hat", "n_stick", "n_inc_trans", "n_inc_rot", "n_trans",
             "n_rot", "max_abs_slip", "max_abs_rotation", "final_w", "final_om", "mean_N2", "final_F",
             "final_M_o", "slip_events", "final_c_hat")
-#: Names of the rows of the history array ``H``.
+#: Names of the rows of the history array ``H`` (column 0 is the state at ``t = 0``, columns ``1..`` the kept rows).
 H_FIELDS = ("t", "N", "F", "M_o", "w", "om", "slip", "rotation", "x", "mu_hat", "mode", "jaw_velocity",
             "command", "N_meas", "F_meas", "M_o_meas", "u", "c_hat", "jaw_speed")
 #: Names of the rows of the controller log ``CL`` (one column per controller call, from ``t = 0``).
@@ -147,19 +150,32 @@ def controller_calls(n_steps: int, sample_every: int) -> int:
     return n_steps // sample_every + 1
 
 
+def log_in_history(sample_every: int, record_every: int) -> bool:
+    """Whether the controller's log is a part of the history, and :func:`run` does not write ``CL``.
+
+    So when the controller is called every ``record_every`` steps: its calls
+    are then the history's columns ``0, 1, ...`` (column 0 the call at
+    ``t = 0``), and a second copy would cost a fifth of the recording.
+    """
+    return sample_every == record_every
+
+
 def new_history(n_steps, record_every: int = 1):
-    return np.empty((len(H_FIELDS), history_rows(n_steps, record_every)))
+    """The history array ``H`` of a run: the state at ``t = 0``, then every kept row."""
+    return np.empty((len(H_FIELDS), 1 + history_rows(n_steps, record_every)))
 
 
-def new_controller_log(n_steps, sample_every: int):
-    return np.empty((len(CL_FIELDS), controller_calls(n_steps, sample_every)))
+def new_controller_log(n_steps, sample_every: int, record_every: int = 0):
+    """The controller log ``CL`` of a run (no columns if :func:`log_in_history`)."""
+    calls = 0 if log_in_history(sample_every, record_every) else controller_calls(n_steps, sample_every)
+    return np.empty((len(CL_FIELDS), calls))
 
 
 #: An empty schedule (closed loop).
 NO_SCHEDULE = np.empty(0)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _jaw_velocity(t, j, seg_t, seg_v, seg_a, eps):
     # left-continuous V(t): a segment starting at t_s acts for t > t_s
     while j + 1 < seg_t.size and seg_t[j + 1] < t - eps:
@@ -167,7 +183,7 @@ def _jaw_velocity(t, j, seg_t, seg_v, seg_a, eps):
     return seg_v[j] + seg_a[j] * (t - seg_t[j]), j
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def jaw_velocity_grid(seg_t, seg_v, seg_a, h, n):
     """``V(t_i)`` at ``t_i = i*h``, ``i = 0..n`` (m/s), exactly as :func:`run` evaluates it."""
     V = np.empty(n + 1)
@@ -179,23 +195,29 @@ def jaw_velocity_grid(seg_t, seg_v, seg_a, h, n):
     return V
 
 
-@njit(cache=True, nogil=True)
-def _sample(j, key, sN, sM, qF, qM, Nf, Ff, Mf):
-    """Sample ``j`` of the sensor: noise and quantisation on the filtered signals ``(N, F, M_o)``."""
+#: Samples of noise drawn at a time (:func:`~safegrasp.physics.sensing.fill_deviates`; fewer if the run has
+#: fewer).  Measured on the paper case with noise: 1024 costs 4 % less than 64, larger blocks no less.
+NOISE_BLOCK = 1024
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _measure(sN, sM, qF, qM, Nf, Ff, Mf, dN, dF, dM):
+    """A sample of the filtered signals ``(N, F, M_o)`` with the noise deviates ``(dN, dF, dM)``, quantised."""
     if sN > 0.0:
-        Nf = Nf + sN * keyed_deviate(key, j, 0)
-        Ff = Ff + sN * keyed_deviate(key, j, 1)
+        Nf = Nf + sN * dN
+        Ff = Ff + sN * dF
     if sM > 0.0:
-        Mf = Mf + sM * keyed_deviate(key, j, 2)
+        Mf = Mf + sM * dM
     return quantise(Nf, qF), quantise(Ff, qF), quantise(Mf, qM)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
     """Step one scenario; fill ``S`` (and ``H``, ``CL`` if ``record``).
 
     ``N_sched``: empty, or the prescribed normal force of every row (open
-    loop: the controller is bypassed).  Returns the number of rows stepped.
+    loop: the controller is bypassed).  Returns the number of rows stepped
+    (with ``record``: the number of rows kept, in ``H[:, 1:]``).
     """
     m, I, c, b, mu, k, g = P[0], P[1], P[2], P[3], P[4], P[5], P[6]
     Nc, h = P[10], P[11]
@@ -222,10 +244,6 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
     lag = math.exp(-h / tau) if tau > 0.0 else 0.0
     cs = np.zeros(STATE_SIZE)
     controller_reset(cs, P, Q)
-    # the delay line: slot `newest` holds the newest sample, the next slot (cyclically) the one taken d samples
-    # earlier;
-    # before d samples exist every slot holds the reading at t = 0
-    buf = np.zeros((3, d + 1))
 
     # what the sensor reads at t = 0: the friction the first step needs with N(0)
     j = 0
@@ -237,20 +255,30 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
     Mf = r0[3] + c * r0[2]
     sN, sM, qF, qM = P[21], P[22], P[23], P[24]
     key = noise_key(seed)
-    Nm, Fm, Mm = _sample(0, key, sN, sM, qF, qM, Nf, Ff, Mf)
+    Nm, Fm, Mm = _measure(sN, sM, qF, qM, Nf, Ff, Mf, keyed_deviate(key, 0, 0), keyed_deviate(key, 0, 1),
+                          keyed_deviate(key, 0, 2))
     # what the sensor reads is used only by the controller and the history: a constant grip run without one
     # need not draw it (the noise is counter-based, so nothing else changes)
     read = closed or record
     ideal_sensor = sN == 0.0 and sM == 0.0 and qF == 0.0 and qM == 0.0 and d == 0
-    for q in range(d + 1):
-        buf[0, q], buf[1, q], buf[2, q] = Nm, Fm, Mm
-    newest = 0
+    noisy = sN > 0.0 or sM > 0.0
+    # the sensor a block of B samples at a time: row s of `dev` the noise of the block's sample s, drawn all at
+    # once off the loop's critical path; row d + s of `line` its reading, rows 0..d-1 the d readings before
+    # the block (the reading at t = 0 until d samples exist), so the controller reads row s, d samples late
+    B = 1 if ideal_sensor else min(NOISE_BLOCK, max(1, n // s_every))
+    dev = np.zeros((B, 3))
+    words = np.empty(3 * B if noisy else 0, np.uint64)
+    line = np.empty((d + B, 3))
+    for q in range(d):
+        line[B + q, 0], line[B + q, 1], line[B + q, 2] = Nm, Fm, Mm
+    slot = B
     # counters instead of i % period: integer division costs more than the friction step's arithmetic
     to_sample, to_call, to_record, j_sample, k_call = s_every, every, rec, 0, 0
     u = 0.0
+    log = record and every != rec      # else the controller's log is part of the history (log_in_history)
     if closed:
         u = controller_step(cs, P, Q, seg_t, seg_v, seg_a, 0.0, Nm, Fm, Mm)
-        if record:
+        if log:
             CL[0, 0], CL[1, 0], CL[2, 0], CL[3, 0], CL[4, 0] = 0.0, Nm, Fm, Mm, u
     sumN = 0.0
     sumN2 = 0.0
@@ -263,6 +291,9 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
     Mo = 0.0
     mu_used = cs[1]
     r_out = 0
+    if record:   # column 0: the state at t = 0, as the first controller call saw it
+        r_out = _record_row(H, 0, 0.0, N, Ff, Mf, 0.0, 0.0, 0.0, 0.0, x, mu_used, STICK, V_prev, 0.0, Nm, Fm, Mm, u,
+                            cs[2], xd)
     for i in range(1, n + 1):
         t = i * h
         u_used = u
@@ -297,11 +328,19 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
             elif ideal_sensor:
                 Nm, Fm, Mm = Nf, Ff, Mf
             else:
-                newest = newest + 1 if newest < d else 0
-                buf[0, newest], buf[1, newest], buf[2, newest] = _sample(j_sample, key, sN, sM, qF, qM, Nf, Ff,
-                                                                         Mf)
-                oldest = newest + 1 if newest < d else 0
-                Nm, Fm, Mm = buf[0, oldest], buf[1, oldest], buf[2, oldest]
+                if slot == B:
+                    for q in range(d):       # the last d readings of the block before (forward: safe if B < d)
+                        line[q, 0], line[q, 1], line[q, 2] = line[B + q, 0], line[B + q, 1], line[B + q, 2]
+                    if noisy:
+                        fill_deviates(key, j_sample, dev, words)
+                    slot = 0
+                Nq, Fq, Mq = _measure(sN, sM, qF, qM, Nf, Ff, Mf, dev[slot, 0], dev[slot, 1], dev[slot, 2])
+                if d == 0:
+                    Nm, Fm, Mm = Nq, Fq, Mq
+                else:
+                    line[d + slot, 0], line[d + slot, 1], line[d + slot, 2] = Nq, Fq, Mq
+                    Nm, Fm, Mm = line[slot, 0], line[slot, 1], line[slot, 2]
+                slot += 1
         to_call -= 1
         if to_call == 0:
             to_call = every
@@ -312,7 +351,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
                     u, cs[1] = feedback_step(ck, ek, cs[1], Nm, Fm, Mm, b, mu, contact, sF_eff, sM_eff, kmu, kN, v,
                                              vmax)
                     cs[0] = u
-                if record:
+                if log:
                     k_call += 1
                     CL[0, k_call], CL[1, k_call], CL[2, k_call], CL[3, k_call], CL[4, k_call] = t, Nm, Fm, Mm, u
         rows = i
@@ -367,10 +406,10 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
     S[21] = F
     S[22] = Mo
     S[24] = cs[2]
-    return r_out if record else rows
+    return r_out - 1 if record else rows
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _record_row(H, r, t, N, F, Mo, w, om, y, th, x, mu_hat, mode, Vt, command, Nm, Fm, Mm, u, c_hat, xd):
     """Write history row ``r`` (in the order of :data:`H_FIELDS`); returns ``r + 1``."""
     H[0, r] = t

@@ -266,11 +266,12 @@ def simulate(design: Design, normal_force: np.ndarray | tuple | None = None) -> 
     sched = _schedule(design, normal_force, n)
     every, rec = int(Q[2]), int(Q[7])
     rows_kept = kernel.history_rows(n, rec)
-    check_fits(8.0 * (len(kernel.H_FIELDS) * rows_kept + len(kernel.CL_FIELDS) * kernel.controller_calls(n, every)),
+    log_calls = 0 if kernel.log_in_history(every, rec) else kernel.controller_calls(n, every)
+    check_fits(8.0 * (len(kernel.H_FIELDS) * (rows_kept + 1) + len(kernel.CL_FIELDS) * log_calls),
                "sim.record_every", rec, f"the history of {n} steps ({rows_kept} rows kept)",
                "keep fewer rows (sim.record_every), or shorten sim.duration / lengthen sim.dt")
     H = kernel.new_history(n, rec)
-    CL = kernel.new_controller_log(n, every)
+    CL = kernel.new_controller_log(n, every, rec)
     S = kernel.new_summary()
     kept = kernel.run(P, Q, seg[0], seg[1], seg[2], sched, True, H, CL, S)
     sim = design.sim
@@ -278,10 +279,13 @@ def simulate(design: Design, normal_force: np.ndarray | tuple | None = None) -> 
     summ["open_loop"] = normal_force is not None
     if int(S[0]) != kernel.OK:
         raise SimulationError(f"simulation of {design.name}: {summ['stopped']} "
-                              f"(N = {H[1, kept - 1]:.6g} N, slip = {H[6, kept - 1]:.6g} m)")
-    Hs = dict(zip(kernel.H_FIELDS, H[:, :kept]))
+                              f"(N = {H[1, kept]:.6g} N, slip = {H[6, kept]:.6g} m)")
+    Hs = dict(zip(kernel.H_FIELDS, H[:, 1:kept + 1]))
     calls = 0 if (normal_force is not None or design.controller.kind == "constant") else int(S[2]) // every + 1
-    log = dict(zip(kernel.CL_FIELDS, CL[:, :calls]))
+    if kernel.log_in_history(every, rec):
+        log = {f: H[kernel.H_FIELDS.index(f), :calls] for f in kernel.CL_FIELDS}
+    else:
+        log = dict(zip(kernel.CL_FIELDS, CL[:, :calls]))
     msg = summ["stopped"] or (f"held in {summ['final_mode']}" if summ["held"]
                               else f"still sliding ({summ['final_mode']}) at the end")
     Hs["mode"] = Hs["mode"].astype(np.int64)

@@ -4,7 +4,7 @@ import pytest
 from numba import njit
 from scipy import stats
 
-from safegrasp.physics.sensing import keyed_deviate, noise_key, normal_deviate, quantise
+from safegrasp.physics.sensing import fill_deviates, keyed_deviate, noise_key, normal_deviate, quantise
 
 
 @njit(cache=False)
@@ -51,3 +51,18 @@ def test_a_deviate_is_a_fixed_function_of_seed_sample_and_channel():
 def test_quantise_is_mid_tread():
     assert quantise(0.0149, 0.01) == pytest.approx(0.01) and quantise(-0.0151, 0.01) == pytest.approx(-0.02)
     assert quantise(0.123456, 0.0) == 0.123456
+
+
+def test_a_block_of_deviates_is_the_same_numbers_one_at_a_time(deviates):
+    # the block path (vectorised rectangle test, then the rest one at a time) against the per-deviate draw,
+    # over blocks that start anywhere, including the 1.2 % that leave the rectangle (wedges and tail)
+    key, words = noise_key(12345), np.empty(3 * 64, np.uint64)
+    for j0 in (0, 1, 63, 1000, 99_937, 399_936):
+        out = np.empty((64, 3))
+        fill_deviates(key, j0, out, words)
+        assert np.array_equal(out, deviates[j0:j0 + 64])
+    big = np.empty((4096, 3))
+    fill_deviates(key, 5000, big, np.empty(3 * 4096, np.uint64))
+    assert np.array_equal(big, deviates[5000:9096])
+    # the slow path was taken: the rectangles end at r = 3.4426, so a deviate beyond it came from the tail
+    assert np.sum(np.abs(big) > 3.442619855899) > 0

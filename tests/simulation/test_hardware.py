@@ -138,6 +138,23 @@ def test_accel_limited_lag_is_exact_against_a_fine_integration():
     assert X == pytest.approx(xf, rel=1e-7) and V == pytest.approx(vf, rel=1e-7)
 
 
+@pytest.mark.parametrize("duration,delay_samples", [(0.03, 5), (0.03, 1500), (1.2e-4, 20)])
+def test_the_delay_line_carries_across_noise_blocks(duration, delay_samples):
+    # the sensor works a block of samples at a time (kernel.NOISE_BLOCK): a reading d samples late must come
+    # across block boundaries unchanged, also when d exceeds the block (the run's samples), and with noise on
+    over = {"sim.dt": 1e-5, "sim.duration": duration, "sensor.noise_force": 0.02, "sensor.noise_moment": 2e-4,
+            "sensor.resolution_force": 0.005, "sensor.seed": 11}
+    base = sg.simulate(sg.load_design(PAPER, over))
+    r0 = sg.simulate(sg.load_design(PAPER, over), normal_force=base.N)
+    r = sg.simulate(sg.load_design(PAPER, {**over, "sensor.delay": delay_samples * 1e-5}), normal_force=base.N)
+    n = r.t.size
+    assert n > 1024 or n < delay_samples
+    k = min(delay_samples, n)
+    assert np.array_equal(r.N_meas[k:], r0.N_meas[:n - k]) and np.array_equal(r.M_o_meas[k:], r0.M_o_meas[:n - k])
+    # until a sample arrives, the one reading at t = 0 (with noise on, distinct samples would differ)
+    assert np.all(r.N_meas[:k] == r.N_meas[0]) and np.unique(r0.N_meas[:k]).size > k // 2
+
+
 def test_delay_is_in_the_analysis_and_matches_exact_simulation():
     """The largest stable k_N with the delay against the onset of instability by bisection on exact runs."""
     for over in ({"sensor.delay": 2e-3}, {"sensor.delay": 1.5e-3, "sensor.rate": 2000.0},
@@ -190,6 +207,21 @@ def test_controller_log_is_every_call_from_t0():
     assert log["t"].size == 51
     rows = np.arange(9, r.t.size, 10)          # the controller's rows t = 1 ms, 2 ms, ...
     assert np.array_equal(log["u"][1:], r.u[rows]) and np.array_equal(log["N_meas"][1:], r.N_meas[rows])
+
+
+def test_controller_log_is_the_same_when_it_is_part_of_the_history():
+    # record_every = the controller period: the kernel keeps one copy (log_in_history); every other
+    # record_every writes the log separately; both must give the same log and the same kept rows
+    from safegrasp.simulation import kernel
+    d = sg.load_design(GRIPPER, {"sim.duration": 0.05, "object.com_offset": 0.003})
+    every = int(kernel.pack(d)[1][2])
+    assert every > 1
+    shared, apart = sg.simulate(d.replace({"sim.record_every": every})), sg.simulate(d)
+    assert kernel.log_in_history(every, every) and not kernel.log_in_history(every, 1)
+    for f in kernel.CL_FIELDS:
+        assert np.array_equal(shared.controller_log[f], apart.controller_log[f]), f
+    rows = np.arange(every - 1, apart.t.size, every)
+    assert np.array_equal(shared.N, apart.N[rows]) and np.array_equal(shared.u, apart.u[rows])
 
 
 @pytest.mark.parametrize("key,value,words", [
