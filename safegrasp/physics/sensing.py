@@ -91,14 +91,21 @@ def keyed_deviate(key, sample, channel):
     # word 0 hashes (seed, sample, channel); the words after it are a SplitMix64 stream seeded with it.
     # (the cast: a key passed from Python arrives as int64, and int64 + uint64 would be float64 in numba)
     w0 = _mix(np.uint64(key) + (np.uint64(3) * np.uint64(sample) + np.uint64(channel) + np.uint64(1)) * _GOLDEN)
-    w = w0
-    k = 0
+    i = int(w0 & _LAYER)                             # the layer from the low bits, the uniform from the high
+    u = 2.0 * _unit(w0) - 1.0
+    if abs(u) < _ZR[i]:
+        return u * _ZX[i]                            # inside the layer's rectangle
+    return _outside_rectangle(w0)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _outside_rectangle(w0):
+    """The deviate whose first word ``w0`` failed its layer's rectangle test: the wedge or tail test, then
+    the next words of the stream (word ``k`` is ``_word(w0, k)``)."""
+    i = int(w0 & _LAYER)
+    u = 2.0 * _unit(w0) - 1.0
+    k = 1
     while True:
-        k += 1
-        i = int(w & _LAYER)                          # the layer from the low bits, the uniform from the high
-        u = 2.0 * _unit(w) - 1.0
-        if abs(u) < _ZR[i]:
-            return u * _ZX[i]                        # inside the layer's rectangle
         if i == 0:                                   # the base layer's tail beyond r (Marsaglia 1964)
             while True:
                 xt = math.log(_unit(_word(w0, k))) / _ZTAIL
@@ -109,8 +116,12 @@ def keyed_deviate(key, sample, channel):
         x = u * _ZX[i]
         if _ZF[i + 1] + _unit(_word(w0, k)) * (_ZF[i] - _ZF[i + 1]) < math.exp(-0.5 * x * x):
             return x                                 # under the density in the layer's wedge
-        w = _word(w0, k + 1)
-        k += 1
+        w = _word(w0, k + 1)                         # a new layer and uniform
+        k += 2
+        i = int(w & _LAYER)
+        u = 2.0 * _unit(w) - 1.0
+        if abs(u) < _ZR[i]:
+            return u * _ZX[i]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -122,8 +133,8 @@ def fill_deviates(key, j0, out, words):
     block at a time: the first words of all ``3*B`` deviates are hashed in
     one loop and the rectangle test that decides 97.2 % of them made in a
     second (both without branches, so the compiler vectorises them); the
-    rest are left NaN there and drawn by :func:`keyed_deviate`, which repeats
-    the test on the same word.
+    rest are left NaN there and finished as :func:`keyed_deviate` finishes
+    them, from the same first word.
     """
     o = out.reshape(-1)
     # deviate (s, ch) hashes the counter 3*(j0 + s) + ch + 1, and 3*s + ch is its index q in `o`
@@ -131,7 +142,7 @@ def fill_deviates(key, j0, out, words):
     _rectangles(words, o)
     for q in range(o.size):
         if o[q] != o[q]:
-            o[q] = keyed_deviate(key, j0 + q // 3, q % 3)
+            o[q] = _outside_rectangle(words[q])
 
 
 # the two loops as functions of their own: written inline in fill_deviates, the compiler left the second one
