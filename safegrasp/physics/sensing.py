@@ -140,7 +140,18 @@ def fill_deviates(key, j0, out, words):
     # deviate (s, ch) hashes the counter 3*(j0 + s) + ch + 1, and 3*s + ch is its index q in `o`
     _hash_words(np.uint64(key) + (np.uint64(3) * np.uint64(j0) + np.uint64(1)) * _GOLDEN, words)
     _rectangles(words, o)
-    for q in range(o.size):
+    # the NaNs found eight at a time (a test the compiler vectorises), then one by one in the fifth of the
+    # groups that hold one (measured: 1.6 % of a noisy run less than a scalar scan)
+    n = o.size
+    for g in range(0, n - 7, 8):
+        bad = False
+        for q in range(g, g + 8):
+            bad |= o[q] != o[q]
+        if bad:
+            for q in range(g, g + 8):
+                if o[q] != o[q]:
+                    o[q] = _outside_rectangle(words[q])
+    for q in range(n - n % 8, n):
         if o[q] != o[q]:
             o[q] = _outside_rectangle(words[q])
 
