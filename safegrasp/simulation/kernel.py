@@ -376,8 +376,10 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
         if abs(th) > S[17]:
             S[17] = abs(th)
         stop = False
-        if not (math.isfinite(w) and math.isfinite(om) and math.isfinite(x) and math.isfinite(N)
-                and math.isfinite(y) and math.isfinite(th) and math.isfinite(F) and math.isfinite(Mo)):
+        # all finite exactly when this sum is not NaN (a finite x gives x*0 = +-0, an inf or a NaN gives NaN):
+        # one test instead of eight (measured: 2.7 % of a run)
+        z = w * 0.0 + om * 0.0 + x * 0.0 + N * 0.0 + y * 0.0 + th * 0.0 + F * 0.0 + Mo * 0.0
+        if z != z:
             S[0] = NONFINITE
             stop = True
         elif abs(y) > max_slip:
