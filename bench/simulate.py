@@ -12,11 +12,21 @@ Prints the median wall time over repeated runs (compilation excluded) of
   ratio of the two paper cases is also printed from alternate runs (on a
   shared VM whose speed drifts, the ratio of separate medians mixes states).
 
-Run: ``python bench/simulate.py [--repeat 30]``.
+Run: ``python bench/simulate.py [--repeat 30] [--before CHECKOUT]``.  With
+``--before`` (a checkout of the version before the hardware loop, e.g.
+``git worktree add /tmp/before a58e7ee``) the goal is measured directly: that
+version's package is loaded beside this one (a renamed copy in a temporary
+directory) and its paper case is timed in alternation with this version's
+noisy one, so that both see the same state of a machine whose speed drifts.
 """
 from __future__ import annotations
 
 import argparse
+import importlib
+import re
+import shutil
+import sys
+import tempfile
 from pathlib import Path
 
 import safegrasp as sg
@@ -32,9 +42,24 @@ HARDWARE = {"sensor.noise_force": 0.02, "sensor.noise_moment": 2e-4, "sensor.res
 HARDWARE_HOLD = {**HARDWARE, "sensor.delay": 2e-3}
 
 
+def load_before(checkout: Path, tmp: Path):
+    """The package of another checkout of safegrasp, imported as ``safegrasp_before`` from a copy in ``tmp``."""
+    src = Path(checkout) / "safegrasp"
+    if not (src / "__init__.py").is_file():
+        raise SystemExit(f"--before {checkout}: no safegrasp package there (expected {src}/__init__.py)")
+    dst = tmp / "safegrasp_before"
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__"))
+    for f in dst.rglob("*.py"):
+        f.write_text(re.sub(r"\bsafegrasp\b", "safegrasp_before", f.read_text()))
+    sys.path.insert(0, str(tmp))
+    return importlib.import_module("safegrasp_before")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=30)
+    ap.add_argument("--before", type=Path, default=None,
+                    help="a checkout of the version before the hardware loop, to measure the 1.5x goal against")
     a = ap.parse_args()
     paper = sg.load_design(ROOT / "designs" / "paper_stationary.toml")
     hold = paper.replace({"controller.kind": "constant",
@@ -64,6 +89,17 @@ def main():
     ratio = paired_ratio(lambda: sg.simulate(paper), lambda: sg.simulate(paper_hw), 10 * a.repeat)
     print(f"paper case 1 with the hardware sensor / without, timed in alternation: {ratio:.3f} (without it the "
           "case runs as fast as before the hardware loop, README: the goal is <= 1.5)")
+    if a.before is not None:
+        with tempfile.TemporaryDirectory() as tmp:
+            before = load_before(a.before, Path(tmp))
+            old = before.load_design(Path(a.before) / "designs" / "paper_stationary.toml")
+            same = before.simulate(old).summary()["final_normal_force"] == sg.simulate(paper).summary()[
+                "final_normal_force"]
+            ratio = paired_ratio(lambda: before.simulate(old), lambda: sg.simulate(paper_hw), 10 * a.repeat)
+            plain = paired_ratio(lambda: before.simulate(old), lambda: sg.simulate(paper), 10 * a.repeat)
+        print(f"against {a.before} (paper case 1 the same there: {same}), timed in alternation: "
+              f"paper case 1 {plain:.3f}x, with noise + delay + quantisation {ratio:.3f}x "
+              f"(goal <= 1.5){'  ok' if ratio <= 1.5 else '  OVER GOAL'}")
     r = sg.simulate(paper).summary()
     print(f"paper case 1: held={r['held']} final N={r['final_normal_force']:.6f} N "
           f"(expect {9.81 / 0.8 + 0.3:.6f})")
