@@ -42,14 +42,12 @@ __all__ = [
 MODES = ("stick", "incipient_translational", "incipient_rotational", "translational_slip", "rotational_slip")
 STICK, INCIPIENT_TRANSLATIONAL, INCIPIENT_ROTATIONAL, TRANSLATIONAL_SLIP, ROTATIONAL_SLIP = range(5)
 
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
-
 
 # --------------------------------------------------------------------------
 # scalar kernels (compiled; the one implementation)
 # --------------------------------------------------------------------------
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def _friction(w, om, N, mu, b, c):
     """Friction (F, T) of one jaw for a twist (w, om); (0, 0) at rest."""
     if N <= 0.0 or (w == 0.0 and om == 0.0):
@@ -69,7 +67,7 @@ def _friction(w, om, N, mu, b, c):
     return sigma * mu * n * (2.0 * zb + 2.0 * c), sigma * mu * n * (zb * zb - A)
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def _limit_moment(F, N, mu, b):
     """Largest |M_o| the contact transmits with resultant F (negative if |F| > mu*N)."""
     muN = mu * N
@@ -79,7 +77,7 @@ def _limit_moment(F, N, mu, b):
     return 0.25 * muN * b * (1.0 - r * r)
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def _in_limit_set(F, Mo, N, mu, b, rtol):
     muN = mu * N
     slack = rtol * (abs(muN) + 1e-300)
@@ -88,13 +86,13 @@ def _in_limit_set(F, Mo, N, mu, b, rtol):
     return abs(Mo) <= _limit_moment(F, N, mu, b) + slack * b
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def n_req_kernel(F, Mo, mu, b):
     """Compiled scalar :func:`n_req` (for other compiled code)."""
     return (2.0 * abs(Mo) + math.sqrt(4.0 * Mo * Mo + b * b * F * F)) / (mu * b)
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def mu_from_wrench_kernel(F, Mo, N, b):
     """Compiled scalar :func:`mu_from_wrench` (for other compiled code)."""
     if N <= 0.0:
@@ -102,7 +100,7 @@ def mu_from_wrench_kernel(F, Mo, N, b):
     return (2.0 * abs(Mo) + math.sqrt(4.0 * Mo * Mo + b * b * F * F)) / (b * N)
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def _dissipation_integral(w, om, a1, a2):
     """integral_{a1}^{a2} |w + om*z| dz (m^2/s)."""
     if om == 0.0:
@@ -113,7 +111,7 @@ def _dissipation_integral(w, om, a1, a2):
     return 0.5 * abs(om) * ((a1 - z0) ** 2 + (a2 - z0) ** 2)
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def _prox_objective(w, om, w_hat, om_hat, N, m, I, mu, b, c, h):
     a1 = -0.5 * b - c
     a2 = 0.5 * b - c
@@ -121,7 +119,7 @@ def _prox_objective(w, om, w_hat, om_hat, N, m, I, mu, b, c, h):
     return 0.5 * (m * (w - w_hat) ** 2 + I * (om - om_hat) ** 2) + 2.0 * h * D
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def _newton_polish(z, p, q):
     for _ in range(2):  # two Newton steps take the closed form to full precision
         d = 3.0 * z * z + p
@@ -131,7 +129,7 @@ def _newton_polish(z, p, q):
     return z
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def _cubic_roots(p, q):
     """Real roots of ``z^3 + p z + q = 0``: ``(count, r0, r1, r2)``."""
     D = 0.25 * q * q + p * p * p / 27.0
@@ -153,7 +151,7 @@ def _cubic_roots(p, q):
     return 3, z0, z1, z2
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def _stick_mode(F, Mo, N, mu, b, tol):
     if N <= 0.0:
         return STICK
@@ -167,7 +165,7 @@ def _stick_mode(F, Mo, N, mu, b, tol):
 
 # inlined into its callers (numba IR): the simulator's step is a chain of dependent operations, and a call with
 # its spills and returned tuple sits on that chain (measured: ~0.1 ms of a 30 000-step run)
-@njit(**_JIT, inline="always")
+@njit(**jitcache.JIT, inline="always")
 def prox_step(w_hat, om_hat, N, m, I, mu, b, c, h, tol):
     """One exact (Moreau-Jean) velocity step of the grasp.
 
@@ -247,25 +245,25 @@ def prox_step(w_hat, om_hat, N, m, I, mu, b, c, h, tol):
 # array kernels (broadcast loops over the scalar kernels)
 # --------------------------------------------------------------------------
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def _friction_arr(w, om, N, mu, b, c, F, T):
     for i in range(w.size):
         F[i], T[i] = _friction(w[i], om[i], N[i], mu[i], b[i], c[i])
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def _map4(kernel, x0, x1, x2, x3, out):
     for i in range(out.size):
         out[i] = kernel(x0[i], x1[i], x2[i], x3[i])
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def _in_limit_set_arr(F, Mo, N, mu, b, rtol, out):
     for i in range(out.size):
         out[i] = _in_limit_set(F[i], Mo[i], N[i], mu[i], b[i], rtol[i])
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def _prox_arr(w_hat, om_hat, N, m, I, mu, b, c, h, tol, out, mode):
     for i in range(w_hat.size):
         r = prox_step(w_hat[i], om_hat[i], N[i], m[i], I[i], mu[i], b[i], c[i], h[i], tol[i])

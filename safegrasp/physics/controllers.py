@@ -52,10 +52,8 @@ COM_ESTIMATORS = ("worst_case", "moment")
 #: The paper's gains with k_N read as +0.75 (see the module docstring).
 PAPER_GAINS = {"k_N": 0.75, "k_mu": 1.0, "v": 0.225}
 
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
 
-
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def demand_kernel(kind, F, Mo, mu_hat, k_mu, b):
     """The force the controller asks for (N; compiled, ``kind`` an index into :data:`CONTROLLERS`)."""
     if mu_hat <= 0.0:  # no estimate yet: only before contact, where F = M_o = 0
@@ -65,7 +63,7 @@ def demand_kernel(kind, F, Mo, mu_hat, k_mu, b):
     return k_mu * n_req_kernel(F, Mo, mu_hat, b)
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def command_kernel(N, demand, k_N, v):
     """Eq 16's closing speed ``v - k_N*(N - demand)`` (m/s, compiled)."""
     return v - k_N * (N - demand)
@@ -83,7 +81,7 @@ _PROBE, _MUHI = 38, 39
 _KIND, _EST, _COM = 0, 1, 8
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def controller_reset(cs, P, Q):
     """Set the state ``cs`` of the controller packed in ``P, Q`` to its value before the first call."""
     for i in range(cs.size):
@@ -93,7 +91,7 @@ def controller_reset(cs, P, Q):
     cs[7], cs[8] = P[_CW], P[_MHI]
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def controller_step(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas):
     """One call of the sampled controller at time ``t`` (s): update its state and return the command ``u``.
 
@@ -115,7 +113,7 @@ def controller_step(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas):
     return u
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def _limit(u, vmax):
     if u > vmax:
         return vmax
@@ -124,7 +122,7 @@ def _limit(u, vmax):
     return u
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def feedback_step(kind, est, mu_hat, N_meas, F_meas, M_meas, b, mu, contact, sigma_F, sigma_M, k_mu, k_N, v, vmax):
     """``(u, mu_hat)`` of one call of the ``force`` or ``limit_surface`` law, from plain floats.
 
@@ -137,7 +135,7 @@ def feedback_step(kind, est, mu_hat, N_meas, F_meas, M_meas, b, mu, contact, sig
     return _limit(u, vmax), mu_hat
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def _preview(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas, mu_hat):
     """The preview law's command (before the speed limit); updates its estimates in ``cs``."""
     b, g = P[_B], P[_G]
@@ -160,7 +158,7 @@ def _preview(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas, mu_hat):
     return P[_V] + (E1 - E0) / (P[_K] * P[_TS]) + P[_KN] * (E0 - N_meas)
 
 
-@njit(**_JIT)
+@njit(**jitcache.JIT)
 def _probe(cs, P, seg_t, seg_v, seg_a, t, N_meas, F_meas, a_s, mu_req, E0, E1):
     """Lower the grip slowly to find the friction (``controller.probe`` N/s): ``(E0, E1)`` to track.
 

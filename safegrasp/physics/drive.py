@@ -22,13 +22,13 @@ from ..util import jitcache
 __all__ = ["jaw_step", "stall"]
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def _ramp(x, xd, s, a, t):
     """Constant acceleration ``s*a`` for a time ``t`` from ``(x, xd)``."""
     return x + xd * t + 0.5 * s * a * t * t, xd + s * a * t
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def _lag(x, xd, u, tau, t, e):
     """The first-order lag toward ``u`` for a time ``t`` (``e = exp(-t/tau)``)."""
     # x + (...) as one increment: the same rounding as the simulator has always had
@@ -36,7 +36,7 @@ def _lag(x, xd, u, tau, t, e):
 
 
 # inlined into the simulator's loop (numba IR), where a call sits on the step's chain of dependent operations
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(**jitcache.JIT, inline="always")
 def jaw_step(x, xd, u, h, tau, lag, a_max):
     """Jaw displacement and closing speed ``(x, xd)`` after one step ``h`` under the held command ``u``.
 
@@ -64,7 +64,7 @@ def jaw_step(x, xd, u, h, tau, lag, a_max):
     return x1 + u * (h - t1), u
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def stall(x, xd, k, max_force):
     """Apply the drive's force limit: ``(x, xd, N)`` with ``N = min(k*max(x, 0), max_force)``.
 

@@ -31,7 +31,7 @@ ESTIMATORS = ("known", "max_ratio", "limit_surface")
 KNOWN, MAX_RATIO, LIMIT_SURFACE = 0, 1, 2
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def update_estimate_kernel(kind, mu_hat, F, Mo, N, b, mu, contact, sigma_F, sigma_M):
     """One update of ``mu_hat`` from a measured wrench (compiled; ``kind`` an index into :data:`ESTIMATORS`).
 

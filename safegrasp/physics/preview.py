@@ -48,14 +48,14 @@ from .contact import n_req_kernel
 __all__ = ["acceleration_at", "envelope", "update_estimates", "holding_factor"]
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def holding_factor(c, b):
     """``N_min/(|F|/mu) = 2|c|/b + sqrt(1 + 4c^2/b^2)``: what an offset costs over a centred object."""
     q = 2.0 * c / b
     return abs(q) + math.sqrt(1.0 + q * q)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def acceleration_at(t, seg_t, seg_a):
     """The planned jaw acceleration at time ``t`` (m/s^2, up +; the segment with ``t_j < t``)."""
     j = 0
@@ -64,7 +64,7 @@ def acceleration_at(t, seg_t, seg_a):
     return seg_a[j]
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def _jump(j, seg_t, seg_v, seg_a):
     """The ideal velocity step at the start of segment ``j`` (m/s)."""
     if j == 0:
@@ -72,7 +72,7 @@ def _jump(j, seg_t, seg_v, seg_a):
     return seg_v[j] - (seg_v[j - 1] + seg_a[j - 1] * (seg_t[j] - seg_t[j - 1]))
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def _reach(r, t0, t, R, lead):
     """The force needed now to meet ``r`` from ``t0`` on with a drive of rate ``R`` starting ``lead`` late."""
     if t0 <= t + lead:
@@ -82,7 +82,7 @@ def _reach(r, t0, t, R, lead):
     return r - R * (t0 - t - lead)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def envelope(t, horizon, seg_t, seg_v, seg_a, k_mu, m, c, mu, b, g, slip_target, R, lead):
     """The rate-limited requirement envelope ``E(t)`` (N per jaw) over ``[t, t + horizon]`` (module docstring)."""
     f = holding_factor(c, b)
@@ -105,7 +105,7 @@ def envelope(t, horizon, seg_t, seg_v, seg_a, k_mu, m, c, mu, b, g, slip_target,
     return E
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def update_estimates(cs, N, F, Mo, a, b, g, mu_req, sigma_F, sigma_M, use_moment, m_hi, c_worst):
     """Fold one measured sample into the mass and CoM estimates; set ``cs[8] = m_req``, ``cs[7] = c_req``.
 

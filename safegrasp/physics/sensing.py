@@ -39,20 +39,20 @@ _M2 = np.uint64(0x94D049BB133111EB)
 _TWO53 = 1.0 / 9007199254740992.0
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def _mix(z):
     z = (z ^ (z >> np.uint64(30))) * _M1
     z = (z ^ (z >> np.uint64(27))) * _M2
     return z ^ (z >> np.uint64(31))
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def _word(stream, k):
     """Word ``k`` (>= 1) of the SplitMix64 stream seeded with ``stream``."""
     return _mix(stream + np.uint64(k) * _GOLDEN)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def _unit(w):
     """The top 53 bits of ``w`` as a uniform deviate in (0, 1)."""
     return (float(w >> np.uint64(11)) + 0.5) * _TWO53
@@ -73,37 +73,41 @@ _ZF = np.exp(-0.5 * _ZX * _ZX)                  # the density (unnormalised) at 
 _LAYER = np.uint64(127)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
+def _layer_uniform(w):
+    """The ziggurat layer of word ``w`` (its low 7 bits) and its uniform in (-1, 1) (its top 53 bits)."""
+    return int(w & _LAYER), 2.0 * _unit(w) - 1.0
+
+
+@njit(**jitcache.JIT)
 def noise_key(seed):
     """The key of the noise ``seed`` (an int >= 0): what :func:`keyed_deviate` takes, computed once per run."""
     return _mix(np.uint64(seed) + _GOLDEN)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def normal_deviate(seed, sample, channel):
     """Standard normal deviate of ``channel`` in ``sample`` for the noise ``seed`` (all ints >= 0; exact)."""
     return keyed_deviate(noise_key(seed), sample, channel)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def keyed_deviate(key, sample, channel):
     """:func:`normal_deviate` from the seed's :func:`noise_key`."""
     # word 0 hashes (seed, sample, channel); the words after it are a SplitMix64 stream seeded with it.
     # (the cast: a key passed from Python arrives as int64, and int64 + uint64 would be float64 in numba)
     w0 = _mix(np.uint64(key) + (np.uint64(3) * np.uint64(sample) + np.uint64(channel) + np.uint64(1)) * _GOLDEN)
-    i = int(w0 & _LAYER)                             # the layer from the low bits, the uniform from the high
-    u = 2.0 * _unit(w0) - 1.0
+    i, u = _layer_uniform(w0)
     if abs(u) < _ZR[i]:
         return u * _ZX[i]                            # inside the layer's rectangle
     return _outside_rectangle(w0)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def _outside_rectangle(w0):
     """The deviate whose first word ``w0`` failed its layer's rectangle test: the wedge or tail test, then
     the next words of the stream (word ``k`` is ``_word(w0, k)``)."""
-    i = int(w0 & _LAYER)
-    u = 2.0 * _unit(w0) - 1.0
+    i, u = _layer_uniform(w0)
     k = 1
     while True:
         if i == 0:                                   # the base layer's tail beyond r (Marsaglia 1964)
@@ -118,13 +122,12 @@ def _outside_rectangle(w0):
             return x                                 # under the density in the layer's wedge
         w = _word(w0, k + 1)                         # a new layer and uniform
         k += 2
-        i = int(w & _LAYER)
-        u = 2.0 * _unit(w) - 1.0
+        i, u = _layer_uniform(w)
         if abs(u) < _ZR[i]:
             return u * _ZX[i]
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def fill_deviates(key, j0, out, words):
     """``out[s, ch] = keyed_deviate(key, j0 + s, ch)`` for every sample ``s`` and channel ``ch`` of ``out``.
 
@@ -148,33 +151,37 @@ def fill_deviates(key, j0, out, words):
         for q in range(g, g + 8):
             bad |= o[q] != o[q]
         if bad:
-            for q in range(g, g + 8):
-                if o[q] != o[q]:
-                    o[q] = _outside_rectangle(words[q])
-    for q in range(n - n % 8, n):
+            _finish(o, words, g, g + 8)
+    _finish(o, words, n - n % 8, n)
+
+
+@njit(**jitcache.JIT)
+def _finish(o, words, lo, hi):
+    """The deviates ``lo..hi-1`` of ``o`` that the rectangle test left NaN, from their first words."""
+    for q in range(lo, hi):
         if o[q] != o[q]:
             o[q] = _outside_rectangle(words[q])
 
 
 # the two loops as functions of their own: written inline in fill_deviates, the compiler left the second one
 # scalar (measured: the vectorised form makes a noisy paper-case run 2 % faster)
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def _hash_words(k0, words):
     for q in range(words.size):
         words[q] = _mix(k0 + np.uint64(q) * _GOLDEN)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def _rectangles(words, o):
     for q in range(o.size):
+        # _layer_uniform written out: its int() index makes this loop 1 % slower in the simulator
         w = words[q]
         i = w & _LAYER
         u = 2.0 * _unit(w) - 1.0
-        x = u * _ZX[i]
-        o[q] = x if abs(u) < _ZR[i] else np.nan
+        o[q] = u * _ZX[i] if abs(u) < _ZR[i] else np.nan
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def quantise(x, step):
     """Mid-tread quantisation ``step*floor(x*(1/step) + 1/2)`` (``step = 0``: none); a whole multiple of ``step``."""
     if step > 0.0:
@@ -193,7 +200,7 @@ def noise_stream_seed(seed: int, index: int) -> int:
     return int(_stream_seed(int(seed), int(index)))
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def _stream_seed(seed, index):
     # kept below 2**63 so that it is a design value (a signed 64-bit int)
     return _mix(noise_key(seed) + np.uint64(index) * _GOLDEN) >> np.uint64(1)

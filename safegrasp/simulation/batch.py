@@ -73,7 +73,7 @@ STOP_CODES = ("none", "slip", "rotation", "non-finite")
 # the compiled loops over scenarios (each calls kernel.run unchanged)
 # --------------------------------------------------------------------------
 
-@njit(cache=True, nogil=True)
+@njit(**jitcache.JIT)
 def _run_serial(P, Q, seg_t, seg_v, seg_a, seg_n, S):
     H = np.empty((_NH, 0))
     CL = np.empty((_NCL, 0))
@@ -85,7 +85,7 @@ def _run_serial(P, Q, seg_t, seg_v, seg_a, seg_n, S):
 
 # the same loop again: parallel=True is a compile-time flag, and one function compiled both ways would
 # share one entry of numba's on-disk cache
-@njit(cache=True, nogil=True, parallel=True)
+@njit(**jitcache.JIT, parallel=True)
 def _run_parallel(P, Q, seg_t, seg_v, seg_a, seg_n, S):
     H = np.empty((_NH, 0))
     CL = np.empty((_NCL, 0))

@@ -52,6 +52,7 @@ from ..util import jitcache
 
 __all__ = ["pack", "run", "jaw_velocity_grid", "P_FIELDS", "Q_FIELDS", "S_FIELDS", "H_FIELDS", "CL_FIELDS",
            "new_summary", "new_history", "new_controller_log", "history_rows", "controller_calls", "log_in_history",
+           "controller_log_columns",
            "NO_SCHEDULE", "OK", "NONFINITE", "NOT_STOPPED", "STOP_SLIP", "STOP_ROTATION"]
 
 #: Names of the entries of the parameter vector ``P``.
@@ -150,14 +151,20 @@ def controller_calls(n_steps: int, sample_every: int) -> int:
     return n_steps // sample_every + 1
 
 
-def log_in_history(sample_every: int, record_every: int) -> bool:
+@njit(**jitcache.JIT)
+def log_in_history(sample_every, record_every):
     """Whether the controller's log is a part of the history, and :func:`run` does not write ``CL``.
 
-    So when the controller is called every ``record_every`` steps: its calls
-    are then the history's columns ``0, 1, ...`` (column 0 the call at
+    That is when the controller is called every ``record_every`` steps: its
+    calls are then the history's columns ``0, 1, ...`` (column 0 the call at
     ``t = 0``), and a second copy would cost a fifth of the recording.
     """
     return sample_every == record_every
+
+
+def controller_log_columns(n_steps: int, sample_every: int, record_every: int = 0) -> int:
+    """Columns of the controller log ``CL`` of a run: every call, or none if :func:`log_in_history`."""
+    return 0 if log_in_history(sample_every, record_every) else controller_calls(n_steps, sample_every)
 
 
 def new_history(n_steps, record_every: int = 1):
@@ -166,16 +173,15 @@ def new_history(n_steps, record_every: int = 1):
 
 
 def new_controller_log(n_steps, sample_every: int, record_every: int = 0):
-    """The controller log ``CL`` of a run (no columns if :func:`log_in_history`)."""
-    calls = 0 if log_in_history(sample_every, record_every) else controller_calls(n_steps, sample_every)
-    return np.empty((len(CL_FIELDS), calls))
+    """The controller log ``CL`` of a run (:func:`controller_log_columns`)."""
+    return np.empty((len(CL_FIELDS), controller_log_columns(n_steps, sample_every, record_every)))
 
 
 #: An empty schedule (closed loop).
 NO_SCHEDULE = np.empty(0)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def _jaw_velocity(t, j, seg_t, seg_v, seg_a, eps):
     # left-continuous V(t): a segment starting at t_s acts for t > t_s
     while j + 1 < seg_t.size and seg_t[j + 1] < t - eps:
@@ -183,7 +189,7 @@ def _jaw_velocity(t, j, seg_t, seg_v, seg_a, eps):
     return seg_v[j] + seg_a[j] * (t - seg_t[j]), j
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def jaw_velocity_grid(seg_t, seg_v, seg_a, h, n):
     """``V(t_i)`` at ``t_i = i*h``, ``i = 0..n`` (m/s), exactly as :func:`run` evaluates it."""
     V = np.empty(n + 1)
@@ -200,7 +206,7 @@ def jaw_velocity_grid(seg_t, seg_v, seg_a, h, n):
 NOISE_BLOCK = 1024
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def _measure(sN, sM, qF, qM, Nf, Ff, Mf, dN, dF, dM):
     """A sample of the filtered signals ``(N, F, M_o)`` with the noise deviates ``(dN, dF, dM)``, quantised."""
     if sN > 0.0:
@@ -211,7 +217,7 @@ def _measure(sN, sM, qF, qM, Nf, Ff, Mf, dN, dF, dM):
     return quantise(Nf, qF), quantise(Ff, qF), quantise(Mf, qM)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
     """Step one scenario; fill ``S`` (and ``H``, ``CL`` if ``record``).
 
@@ -275,7 +281,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
     # counters instead of i % period: integer division costs more than the friction step's arithmetic
     to_sample, to_call, to_record, j_sample, k_call = s_every, every, rec, 0, 0
     u = 0.0
-    log = record and every != rec      # else the controller's log is part of the history (log_in_history)
+    log = record and not log_in_history(every, rec)
     if closed:
         u = controller_step(cs, P, Q, seg_t, seg_v, seg_a, 0.0, Nm, Fm, Mm)
         if log:
@@ -411,7 +417,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S):
     return r_out - 1 if record else rows
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**jitcache.JIT)
 def _record_row(H, r, t, N, F, Mo, w, om, y, th, x, mu_hat, mode, Vt, command, Nm, Fm, Mm, u, c_hat, xd):
     """Write history row ``r`` (in the order of :data:`H_FIELDS`); returns ``r + 1``."""
     H[0, r] = t

@@ -266,8 +266,8 @@ def simulate(design: Design, normal_force: np.ndarray | tuple | None = None) -> 
     sched = _schedule(design, normal_force, n)
     every, rec = int(Q[2]), int(Q[7])
     rows_kept = kernel.history_rows(n, rec)
-    log_calls = 0 if kernel.log_in_history(every, rec) else kernel.controller_calls(n, every)
-    check_fits(8.0 * (len(kernel.H_FIELDS) * (rows_kept + 1) + len(kernel.CL_FIELDS) * log_calls),
+    check_fits(8.0 * (len(kernel.H_FIELDS) * (rows_kept + 1)
+                      + len(kernel.CL_FIELDS) * kernel.controller_log_columns(n, every, rec)),
                "sim.record_every", rec, f"the history of {n} steps ({rows_kept} rows kept)",
                "keep fewer rows (sim.record_every), or shorten sim.duration / lengthen sim.dt")
     H = kernel.new_history(n, rec)

@@ -14,10 +14,16 @@ import hashlib
 import sys
 from pathlib import Path
 
-__all__ = ["refresh", "fingerprint", "JIT_MODULES"]
+__all__ = ["refresh", "fingerprint", "JIT_MODULES", "JIT"]
+
+#: The options of every compiled function of the package.  ``error_model="numpy"``: a float division by
+#: zero gives inf or NaN as in numpy instead of a Python exception, so the compiled code carries no
+#: zero test per division and the small physics functions inline into the simulator's loop (measured:
+#: ~0.3 ms of a 30 000-step run); the simulator checks every step for a non-finite state instead.
+JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 #: Modules of the package that hold cached numba functions.
-JIT_MODULES = ("physics/contact.py", "physics/estimators.py", "physics/preview.py", "physics/controllers.py",
+JIT_MODULES = ("util/jitcache.py", "physics/contact.py", "physics/estimators.py", "physics/preview.py", "physics/controllers.py",
                "physics/drive.py",
                "physics/sensing.py", "simulation/kernel.py", "simulation/batch.py")
 
