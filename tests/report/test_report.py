@@ -18,6 +18,9 @@ from safegrasp.report.build import build_report
 from safegrasp.report.blocks import merge_data, Section, Table, Text, markdown_text, markdown_cell, render_html, render_markdown
 from safegrasp.report.variants import final_critical_offset
 from safegrasp.report.sections.designs import section_designs
+from safegrasp.report.sections.findings import section_findings
+from safegrasp.report.sections.offsets import section_offsets
+from safegrasp.report.sections.reproduction import section_reproduction
 
 ROOT = Path(__file__).resolve().parents[2]
 STAT = str(ROOT / "designs" / "paper_stationary.toml")
@@ -247,7 +250,12 @@ def test_other_design_builds(tmp_path):
            "uncertainty": {"com_offset": [-0.004, 0.002], "mass": [0.4, 0.6]},
            "sim": {"duration": 0.08, "dt": 2e-5}}
     d = sg.design_from_dict(doc, name="other")
-    res = build_report([d], tmp_path / "r", quick=True, progress=False)
+    # The sections whose numbers are checked here (design table and derived closed forms, the runs, the
+    # offset study's analytic critical offsets) and the findings: build_report's default section list runs
+    # end to end on every shipped design in tests/workflow/test_every_design.py (report-all-designs) and on
+    # the paper's designs above; this test is about paper assumptions in those numbers (31 s -> 9 s).
+    res = build_report([d], tmp_path / "r", quick=True, progress=False,
+                       sections=[section_designs, section_reproduction, section_offsets, section_findings])
     data = res.data
     assert (tmp_path / "r" / "index.html").is_file()
     assert _run(data, "other", "limit_surface")["summary"] == json.loads(json.dumps(sg.simulate(d).summary()))
