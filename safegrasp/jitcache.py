@@ -14,13 +14,26 @@ import hashlib
 import sys
 from pathlib import Path
 
-__all__ = ["refresh", "fingerprint", "JIT_MODULES", "JIT"]
+from numba.core.registry import CPUDispatcher
+
+from .errors import SimulationError
+
+__all__ = ["refresh", "fingerprint", "JIT_MODULES", "JIT", "INNER", "CompiledOnly"]
 
 #: The options of every compiled function of the package.  ``error_model="numpy"``: a float division by
 #: zero gives inf or NaN as in numpy instead of a Python exception, so the compiled code carries no
 #: zero test per division and the small physics functions inline into the simulator's loop (measured:
 #: ~0.3 ms of a 30 000-step run); the simulator checks every step for a non-finite state instead.
-JIT = dict(cache=True, nogil=True, error_model="numpy")
+#: ``no_cfunc_wrapper``: numba would also compile a C-callable wrapper of every function, which nothing of the
+#: package calls (Python calls go through the CPython wrapper, compiled code calls the function itself); leaving
+#: it out saves about a quarter of each small function's first compile (issue 22).
+JIT = dict(cache=True, nogil=True, error_model="numpy", no_cfunc_wrapper=True)
+
+#: The options of a function that only compiled code calls: no CPython wrapper either, which is another
+#: quarter of a small function's first compile.  A call from Python would find no entry point, so
+#: :func:`refresh` makes such a dispatcher refuse one with a :class:`~safegrasp.errors.SimulationError`
+#: (:class:`CompiledOnly`).
+INNER = dict(JIT, no_cpython_wrapper=True)
 
 #: Modules of the package that hold cached numba functions.
 JIT_MODULES = ("jitcache.py", "physics/contact.py", "physics/estimators.py", "physics/preview.py", "physics/reflex.py",
@@ -42,6 +55,14 @@ def fingerprint() -> str:
     return h.hexdigest()
 
 
+class CompiledOnly(CPUDispatcher):
+    """The dispatcher of a function compiled with :data:`INNER`: compiled code calls it, Python may not."""
+
+    def __call__(self, *args, **kwargs):
+        raise SimulationError(f"{self.py_func.__module__}.{self.py_func.__qualname__} is compiled for compiled "
+                        "callers only (safegrasp.jitcache.INNER: it has no Python wrapper)")
+
+
 def refresh(module_name: str) -> None:
     """Flush the cache of every dispatcher of ``module_name`` if the sources changed."""
     from .util.io import atomic_write_text
@@ -49,6 +70,8 @@ def refresh(module_name: str) -> None:
     stamp = fingerprint()
     short = module_name.rsplit(".", 1)[-1]
     for name, obj in list(vars(mod).items()):
+        if type(obj) is CPUDispatcher and obj.targetoptions.get("no_cpython_wrapper"):
+            obj.__class__ = CompiledOnly
         cache = getattr(obj, "_cache", None)
         where = getattr(cache, "cache_path", None)
         if where is None or getattr(obj, "__module__", None) != module_name:

@@ -73,7 +73,7 @@ def _friction(w, om, N, mu, b, c):
     return sigma * mu * n * (2.0 * zb + 2.0 * c), sigma * mu * n * (zb * zb - A)
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _limit_moment(F, N, mu, b):
     """Largest |M_o| the contact transmits with resultant F (negative if |F| > mu*N)."""
     muN = mu * N
@@ -83,7 +83,7 @@ def _limit_moment(F, N, mu, b):
     return 0.25 * muN * b * (1.0 - r * r)
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _in_limit_set(F, Mo, N, mu, b, rtol):
     muN = mu * N
     slack = rtol * (abs(muN) + 1e-300)
@@ -117,7 +117,7 @@ def _dissipation_integral(w, om, a1, a2):
     return 0.5 * abs(om) * ((a1 - z0) ** 2 + (a2 - z0) ** 2)
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _prox_objective(w, om, w_hat, om_hat, N, m, I, mu, b, c, h):
     a1 = -0.5 * b - c
     a2 = 0.5 * b - c
@@ -125,7 +125,7 @@ def _prox_objective(w, om, w_hat, om_hat, N, m, I, mu, b, c, h):
     return 0.5 * (m * (w - w_hat) ** 2 + I * (om - om_hat) ** 2) + 2.0 * h * D
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _newton_polish(z, p, q):
     for _ in range(2):  # two Newton steps take the closed form to full precision
         d = 3.0 * z * z + p
@@ -249,7 +249,7 @@ def prox_step(w_hat, om_hat, N, m, I, mu, b, c, h, tol):
     return r_any
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def prox_step_call(w_hat, om_hat, N, m, I, mu, b, c, h, tol):
     """:func:`prox_step` as a call of its own: for a caller's one step outside its loop, where another inlined
     copy would only cost compile time (issue 22)."""

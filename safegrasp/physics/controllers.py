@@ -124,7 +124,7 @@ def controller_step(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas):
     return u
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _limit(u, vmax):
     if u > vmax:
         return vmax
@@ -133,7 +133,7 @@ def _limit(u, vmax):
     return u
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def feedback_step(kind, est, mu_hat, N_meas, F_meas, M_meas, b, mu, contact, sigma_F, sigma_M, k_mu, k_N, v, vmax):
     """``(u, mu_hat)`` of one call of the ``force`` or ``limit_surface`` law, from plain floats.
 

@@ -32,13 +32,13 @@ from .sensing import quantise
 __all__ = ["jaw_step", "stall", "setpoint_target", "regulate", "setpoint_step"]
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _ramp(x, xd, s, a, t):
     """Constant acceleration ``s*a`` for a time ``t`` from ``(x, xd)``."""
     return x + xd * t + 0.5 * s * a * t * t, xd + s * a * t
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _lag(x, xd, u, tau, t, e):
     """The first-order lag toward ``u`` for a time ``t`` (``e = exp(-t/tau)``)."""
     # x + (...) as one increment: the same rounding as the simulator has always had

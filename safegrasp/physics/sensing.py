@@ -253,7 +253,7 @@ def sensor_filter(alpha, Nf, Ff, Mf, N, F, Mo):
     return N, F, Mo
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def sensor_start(key, samples, d, ideal, noisy, sN, sM, qF, qM, Nf, Ff, Mf, noise):
     """The sensor's buffers and its reading at ``t = 0`` (sample 0 of the filtered signals).
 
@@ -282,7 +282,7 @@ def sensor_start(key, samples, d, ideal, noisy, sN, sM, qF, qM, Nf, Ff, Mf, nois
     return dev, words, line, B, Nm, Fm, Mm
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def sensor_refill(key, j, d, noisy, dev, words, line, noise):
     """Start the block of samples from sample ``j`` on: returns its first slot, 0.
 

@@ -180,7 +180,7 @@ def plan_setpoint(t, N_start, closing, seg_t, seg_v, seg_a, horizon, k_mu, m, c,
     return s, regulate(N_start, s, e - a, tau, R)
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def setpoint_reset(cs, P, Q):
     """The setpoint law's state before the first call: the force its first setpoint will take over from.
 
@@ -193,7 +193,7 @@ def setpoint_reset(cs, P, Q):
         cs[L.CS.N_plan] = min(max(P[L.P.N0], P[L.P.floor]), P[L.P.max_force])
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def setpoint_law(cs, P, Q, seg_t, seg_v, seg_a, t):
     """One call of the preview law on a setpoint gripper at ``t`` (s): the setpoint to send (N; open loop).
 

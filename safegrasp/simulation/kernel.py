@@ -120,7 +120,7 @@ def new_controller_log(n_steps, sample_every: int, record_every: int = 0, law_st
 NO_SCHEDULE = np.empty(0)
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _jaw_velocity(t, j, seg_t, seg_v, seg_a, eps):
     # left-continuous V(t): a segment starting at t_s acts for t > t_s
     while j + 1 < seg_t.size and seg_t[j + 1] < t - eps:
@@ -197,20 +197,24 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
     N = N_sched[0] if open_loop else (P[L.P.normal_force] if kind == CONSTANT else P[L.P.N0])
     closed = kind != CONSTANT and not open_loop
     lag = math.exp(-h / tau) if tau > 0.0 else 0.0
-    cs = np.zeros(STATE_SIZE)
+    cs = np.empty(STATE_SIZE)       # controller_reset sets every entry
     controller_reset(cs, P, Q)
     # a setpoint gripper: the setpoints on their way (row they take effect from, target), the target now
     setpoint = Q[L.Q.interface] == SETPOINT and not open_loop
     dL, f_floor, res, R = Q[L.Q.latency_steps], P[L.P.floor], P[L.P.setpoint_step], k * P[L.P.max_speed]
-    q_cap = dL // every + 2
-    q_row, q_T = np.zeros(q_cap, np.int64), np.zeros(q_cap)
-    q_head, q_n, u0_called = 0, 0, False
-    xs, xn, pv, nx = law_start(P, Q)
+    q_head, q_n, u0_called, s0 = 0, 0, False, 0.0
+    # the code of a setpoint gripper, the sensor of the hardware loop and a custom law sits behind tests of their
+    # variant arguments (not of the scenario's flags): numba prunes those before it compiles (kernel.variant)
+    if gripper is not None:
+        q_cap = dL // every + 2
+        q_row, q_T = np.zeros(q_cap, np.int64), np.zeros(q_cap)
+    if lawful is not None:
+        xs, xn, pv, nx = law_start(P, Q)
     custom, bad = closed and kind == CUSTOM, False
     zero = np.int64(0)      # not the literal 0: numba would compile a callee once more for a literal argument
     u_lim = math.inf if setpoint else vmax      # on a setpoint gripper a custom law's command is a force (N)
     log = record and (kind == CUSTOM or not log_in_history(every, rec))
-    if setpoint:
+    if gripper is not None and setpoint:
         if kind == CONSTANT:
             s0 = P[L.P.normal_force]
         elif Q[L.Q.closes] == 1:      # the grasp closes at the first setpoint: the law decides it at first touch
@@ -231,14 +235,17 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
     V1, _ = _jaw_velocity(h, zero, seg_t, seg_v, seg_a, eps)
     r0 = prox_step_call(-h * g - (V1 - V_prev), 0.0, N, m, I, mu, b, c, h, tol)
     Nf, Ff, Mf = N, r0[2], r0[3] + c * r0[2]
-    key = noise_key(Q[L.Q.seed])
     # what the sensor reads is used only by the controller and the history: a constant grip run without one
     # need not draw it (the noise is counter-based, so nothing else changes)
     read = closed or record
     ideal = sN == 0.0 and sM == 0.0 and qF == 0.0 and qM == 0.0 and d == 0
     noisy = sN > 0.0 or sM > 0.0
-    dev, words, line, B, Nm, Fm, Mm = sensor_start(key, n // s_every, d, ideal, noisy, sN, sM, qF, qM, Nf, Ff, Mf,
-                                                         hardware)
+    if hardware is not None:
+        key = noise_key(Q[L.Q.seed])
+        dev, words, line, B, Nm, Fm, Mm = sensor_start(key, n // s_every, d, ideal, noisy, sN, sM, qF, qM, Nf, Ff,
+                                                       Mf, hardware)
+    else:       # an ideal sensor (_check_variant): it reads the signal, as sensor_start's ideal sensor
+        B, Nm, Fm, Mm = 1, Nf, Ff, Mf
     slot = B                # the first sample draws the first block
     # counters instead of i % period: integer division costs more than the friction step's arithmetic
     to_sample, to_call, to_record, j_sample, k_call = s_every, every, rec, 0, zero
@@ -250,7 +257,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
     elif custom:
         if lawful is not None:
             u, bad = law_call(law, 0.0, Nm, Fm, Mm, xs, xn, pv, nx, u_lim, log, CL, zero)
-        if setpoint:
+        if gripper is not None and setpoint:
             q_row[0], q_T[0], q_n = dL + 1, setpoint_target(u, res, f_floor, f_max), 1
     elif closed:
         if kind != PREVIEW:     # the loop's call below, at t = 0
@@ -259,13 +266,13 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
             cs[L.CS.u] = u
         elif preview is not None:
             u = controller_step(cs, P, Q, seg_t, seg_v, seg_a, 0.0, Nm, Fm, Mm)
-        if setpoint:
+        if gripper is not None and setpoint:
             q_row[0], q_T[0], q_n = dL + 1, setpoint_target(u, res, f_floor, f_max), 1
         if log:
             _log_call(CL, zero, 0.0, Nm, Fm, Mm, u)
-    elif setpoint:
+    elif gripper is not None and setpoint:
         u = s0
-    w, om, y, th, xd, F, Mo, j, mode, rows, r_out = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, STICK, 0, 0
+    w, om, y, th, xd, F, Mo, j, mode, rows, r_out = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, zero, STICK, 0, 0
     sumN, sumN2, peakN, last_slide, was_stuck, events, max_y, max_th = 0.0, 0.0, 0.0, 0, False, 0, 0.0, 0.0
     mu_used = cs[L.CS.mu_hat]
     if record:   # column 0: the state at t = 0, as the first controller call saw it
@@ -344,22 +351,19 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
                     slot_q = q_head + q_n if q_head + q_n < q_cap else q_head + q_n - q_cap
                     q_row[slot_q], q_T[slot_q] = i + dL + 1, setpoint_target(u, res, f_floor, f_max)
                     q_n += 1
-        # 5. the record
+        # 5. the record (the last row stepped is always in the history)
         rows = i
+        stop = _stop_code(w, om, x, N, y, th, F, Mo, max_slip, max_rot, bad)
         to_record -= 1
-        if record and (to_record == 0 or i == n):
+        if record and (to_record == 0 or i == n or stop != NOT_STOPPED):
             to_record = rec
             r_out = _record_row(H, r_out, t, N, F, Mo, w, om, y, th, x, mu_used, mode, Vt, u_used, Nm, Fm, Mm, u,
                                 cs[L.CS.c_hat], xd)
         S[L.MODE_COUNTS + mode] += 1.0
         sumN, sumN2, peakN, last_slide, was_stuck, events, max_y, max_th = _tally(
             i, N, y, th, mode, sumN, sumN2, peakN, last_slide, was_stuck, events, max_y, max_th)
-        stop = _stop_code(w, om, x, N, y, th, F, Mo, max_slip, max_rot, bad)
         if stop != NOT_STOPPED:
             _store_stop(S, stop)
-            if record and to_record != rec and i != n:   # the last row stepped is always in the history
-                r_out = _record_row(H, r_out, t, N, F, Mo, w, om, y, th, x, mu_used, mode, Vt, u_used, Nm, Fm,
-                                    Mm, u, cs[L.CS.c_hat], xd)
             break
     S[L.S.slip_events], S[L.S.max_abs_slip], S[L.S.max_abs_rotation] = events, max_y, max_th
     _finish(S, rows, N, peakN, y, th, last_slide, mode, sumN, sumN2, mu_used, w, om, F, Mo, cs[L.CS.c_hat])
@@ -368,7 +372,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
     return r_out - 1 if record else rows
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _check_variant(P, Q, preview, hardware, lawful, gripper):
     """Refuse a scenario that needs code its variant of :func:`run` was compiled without (:func:`variant`)."""
     kind = Q[L.Q.controller]
@@ -385,7 +389,7 @@ def _check_variant(P, Q, preview, hardware, lawful, gripper):
         raise SimulationError("kernel.run: a custom-law scenario with lawful = None (see kernel.variant)")
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _store_stop(S, stop):
     """Why the run stopped, into ``S``: a non-finite state or law output in ``status``, else ``stopped``."""
     if stop == STOP_NONFINITE:
@@ -436,7 +440,7 @@ def _stop_code(w, om, x, N, y, th, F, Mo, max_slip, max_rot, law_bad):
     return NOT_STOPPED
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _finish(S, rows, N, peakN, y, th, last_slide, mode, sumN, sumN2, mu_hat, w, om, F, Mo, c_hat):
     """The summary's final values (the running ones are already in ``S``)."""
     S[L.S.rows] = rows
@@ -456,7 +460,7 @@ def _finish(S, rows, N, peakN, y, th, last_slide, mode, sumN, sumN2, mu_hat, w, 
     S[L.S.final_c_hat] = c_hat
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _log_call(CL, col, t, Nm, Fm, Mm, u):
     """Write controller call ``col`` into the log (in the order of :class:`safegrasp.physics.layout.CL`)."""
     CL[L.CL.t, col] = t
@@ -466,7 +470,7 @@ def _log_call(CL, col, t, Nm, Fm, Mm, u):
     CL[L.CL.u, col] = u
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _record_row(H, r, t, N, F, Mo, w, om, y, th, x, mu_hat, mode, Vt, command, Nm, Fm, Mm, u, c_hat, xd):
     """Write history row ``r`` (in the order of :class:`safegrasp.physics.layout.H`); returns ``r + 1``."""
     H[L.H.t, r] = t

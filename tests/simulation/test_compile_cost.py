@@ -1,0 +1,100 @@
+"""What keeps the first compile of the simulator short (issue 22), and that it changes no number.
+
+* the functions only compiled code calls are compiled without a Python wrapper (``jitcache.INNER``):
+  a call from Python refuses (a ``SimulationError``) instead of crashing the interpreter;
+* the plain variant of ``kernel.run`` (a built-in law, an ideal sensor, a speed-driven gripper)
+  compiles none of the code of the hardware sensor, the setpoint gripper or a custom law;
+* a run that stops early keeps its last row, once (the stop and the record are one test now).
+"""
+from __future__ import annotations
+
+import importlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from numba.core.registry import CPUDispatcher
+
+import safegrasp as sg
+from safegrasp import jitcache
+from safegrasp.errors import SimulationError
+
+MODULES = [m.removesuffix(".py").replace("/", ".") for m in jitcache.JIT_MODULES if m != "jitcache.py"]
+
+
+def _dispatchers():
+    for name in MODULES:
+        mod = importlib.import_module(f"safegrasp.{name}")
+        for attr, obj in vars(mod).items():
+            if isinstance(obj, CPUDispatcher) and obj.__module__ == mod.__name__:
+                yield f"{mod.__name__}.{attr}", obj
+
+
+def test_every_compiled_only_function_refuses_a_python_call():
+    inner = [(n, d) for n, d in _dispatchers() if d.targetoptions.get("no_cpython_wrapper")]
+    assert len(inner) >= 15, [n for n, _ in inner]
+    for name, d in inner:
+        assert isinstance(d, jitcache.CompiledOnly), name
+        with pytest.raises(SimulationError, match="compiled callers only"):
+            d(1.0)
+
+
+def test_a_compiled_only_call_from_python_does_not_crash_a_fresh_process():
+    # without the guard numba would jump to a missing entry point (a segmentation fault)
+    code = ("from safegrasp.errors import SimulationError\n"
+            "from safegrasp.physics.contact import prox_step_call\n"
+            "try:\n    prox_step_call(0.0, 0.0, 1.0, 1.0, 1.0, 0.5, 0.02, 0.0, 1e-5, 1e-3)\n"
+            "except SimulationError as e:\n    print('refused', e)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.startswith("refused safegrasp.physics.contact.prox_step_call is compiled for compiled"), out
+
+
+def test_public_kernels_keep_their_python_wrapper():
+    from safegrasp.physics.contact import n_req_kernel
+    from safegrasp.physics.estimators import update_estimate_kernel
+    from safegrasp.simulation.kernel import jaw_velocity_grid, log_in_history
+    assert n_req_kernel(1.0, 0.0, 0.5, 0.02) == pytest.approx(1.0 / 0.5)
+    assert np.isfinite(update_estimate_kernel(0, 0.4, 1.0, 0.0, 3.0, 0.02, 0.4, 0.0, 0.0, 0.0))
+    assert jaw_velocity_grid(np.zeros(1), np.ones(1), np.zeros(1), 1e-3, 3).tolist() == [1.0] * 4
+    assert log_in_history(1, 1) in (True, False)
+
+
+def test_the_plain_variant_compiles_no_hardware_setpoint_or_custom_code():
+    """A fresh process runs the paper's design: the sensor's, the setpoint gripper's and a custom law's
+    functions stay uncompiled (numba pruned their branches from kernel.run before typing)."""
+    code = """
+import safegrasp as sg
+from safegrasp.physics import sensing, setpoint, drive
+from safegrasp.simulation import kernel
+d = sg.load_design("paper_stationary", overrides={"sim.duration": 0.01})
+P, Q, _ = kernel.pack(d)
+assert kernel.variant(P, Q) == (None, None, None, None), kernel.variant(P, Q)
+r = sg.simulate(d)
+for f in (sensing.sensor_start, sensing.sensor_refill, sensing.noise_key, sensing.measure, drive.setpoint_target,
+          drive.setpoint_step, setpoint.setpoint_law):
+    assert not f.overloads, f.py_func.__name__
+print("ok", r.summary()["steps"])
+"""
+    import os
+    import tempfile
+    with tempfile.TemporaryDirectory() as cache:
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600,
+                             env=dict(os.environ, NUMBA_CACHE_DIR=cache))
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.strip() == "ok 1000"
+
+
+@pytest.mark.parametrize("record_every", [1, 7])
+def test_a_run_that_stops_keeps_its_last_row_once(record_every):
+    d = sg.load_design("paper_stationary", overrides={"object.com_offset": 0.08, "sim.duration": 0.05,
+                                                      "sim.max_rotation": 0.01, "sim.record_every": record_every})
+    r = sg.simulate(d)
+    assert r.summary()["stopped"] is not None
+    assert np.all(np.diff(r.t) > 0)                     # no row twice
+    assert abs(r.rotation[-1]) > 0.01                   # the last row is the one that stopped the run
+    assert np.all(np.abs(r.rotation[:-1]) <= 0.01)
+    assert r.t[-1] < 0.05
+    rows = np.rint(r.t / d.sim.dt).astype(int)
+    assert np.all(rows[1:-1] % record_every == 0)       # the kept rows before it, on the grid
