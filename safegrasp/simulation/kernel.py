@@ -351,19 +351,24 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
                     slot_q = q_head + q_n if q_head + q_n < q_cap else q_head + q_n - q_cap
                     q_row[slot_q], q_T[slot_q] = i + dL + 1, setpoint_target(u, res, f_floor, f_max)
                     q_n += 1
-        # 5. the record (the last row stepped is always in the history)
+        # 5. the record
         rows = i
-        stop = _stop_code(w, om, x, N, y, th, F, Mo, max_slip, max_rot, bad)
         to_record -= 1
-        if record and (to_record == 0 or i == n or stop != NOT_STOPPED):
+        if record and (to_record == 0 or i == n):
             to_record = rec
             r_out = _record_row(H, r_out, t, N, F, Mo, w, om, y, th, x, mu_used, mode, Vt, u_used, Nm, Fm, Mm, u,
                                 cs[L.CS.c_hat], xd)
         S[L.MODE_COUNTS + mode] += 1.0
         sumN, sumN2, peakN, last_slide, was_stuck, events, max_y, max_th = _tally(
             i, N, y, th, mode, sumN, sumN2, peakN, last_slide, was_stuck, events, max_y, max_th)
+        stop = _stop_code(w, om, x, N, y, th, F, Mo, max_slip, max_rot, bad)
         if stop != NOT_STOPPED:
             _store_stop(S, stop)
+            # the last row stepped is always in the history; a call of its own here, not one more condition
+            # on the record above, which costs 4 % of a run (measured)
+            if record and to_record != rec and i != n:
+                r_out = _record_row(H, r_out, t, N, F, Mo, w, om, y, th, x, mu_used, mode, Vt, u_used, Nm, Fm,
+                                    Mm, u, cs[L.CS.c_hat], xd)
             break
     S[L.S.slip_events], S[L.S.max_abs_slip], S[L.S.max_abs_rotation] = events, max_y, max_th
     _finish(S, rows, N, peakN, y, th, last_slide, mode, sumN, sumN2, mu_used, w, om, F, Mo, cs[L.CS.c_hat])

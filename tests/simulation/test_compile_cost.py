@@ -4,7 +4,7 @@
   a call from Python refuses (a ``SimulationError``) instead of crashing the interpreter;
 * the plain variant of ``kernel.run`` (a built-in law, an ideal sensor, a speed-driven gripper)
   compiles none of the code of the hardware sensor, the setpoint gripper or a custom law;
-* a run that stops early keeps its last row, once (the stop and the record are one test now).
+* a run that stops early keeps its last row, once.
 """
 from __future__ import annotations
 
