@@ -42,6 +42,48 @@ compiled (and cached) one by one.  The warm speed did not suffer (paired
 ratios after/before, load ~5: paper case 0.97, with the hardware sensor 0.93,
 ``gripper_1khz_preview`` 1.00, a serial batch of 100 paper offsets 1.00; the
 summaries and the batch's summary array equal bit for bit).
+
+Second step (main at 5eda948 against 8e87c39, ``--repeat 3``, the machine idle, load ~1):
+
+=========================  ==========  ===============  ===============  ==================  =========
+design, source             load        cold wall / cpu  warm wall / cpu  cold - warm (wall)  (cpu)
+=========================  ==========  ===============  ===============  ==================  =========
+paper_stationary, before   0.95        18.7 s / 18.9 s  2.20 s / 2.46 s  16.6 s              16.5 s
+paper_stationary, after    1.08        13.7 s / 13.9 s  2.21 s / 2.47 s  11.1 s              11.0 s
+gripper_1khz_preview, bef  1.01        45.4 s / 45.6 s  2.61 s / 2.86 s  42.8 s              42.8 s
+gripper_1khz_preview, aft  1.03        59.0 s / 59.2 s  4.06 s / 4.32 s  54.9 s              54.8 s
+=========================  ==========  ===============  ===============  ==================  =========
+
+The paper case's compile cost fell by a third (16.6 s to 11.1 s); the goal
+(6 s) is still NOT met.  The preview rows are not comparable: the VM's speed
+changed between them (the same warm run took 2.6 s, then 4.1 s; a pure-Python
+loop of 1e7 additions took 0.5 s to 4 s within the hour).  Counted instead of
+timed, the Python work of numba's front end in the cold run (cProfile's call
+count) fell from 27.9 M to 23.0 M calls on the paper case and from 51.2 M to
+47.9 M on the preview design; the LLVM side (the wrappers) is not in those
+counts.  What changed:
+
+* ``kernel.run`` keeps the code of the setpoint gripper, of the hardware
+  sensor and of a custom law behind tests of their variant arguments, which
+  numba prunes before it types the function: the plain variant no longer
+  compiles ``sensor_start``, the noise key, the setpoint queue, its
+  allocations or ``law_start``;
+* no C-callable (cfunc) wrapper for any function, and no CPython wrapper for
+  the 19 functions only compiled code calls (``jitcache.INNER``): a small
+  function's first compile halves (15 one-line functions called from one:
+  3.4 s with both wrappers, 1.6 s without; measured in a scratch module);
+* no literal-integer specialisation of ``_jaw_velocity`` (it was compiled twice).
+
+What is left, per function (exclusive, cold, paper case): ``run`` itself
+~6.5 s (3 850 IR statements: 1 390 of setup, 1 340 of the loop, 755 of the
+inlined contact step, 300 of the inlined drive), the contact step called once
+for the reading at t = 0 ~1.3 s (a second copy of the inlined one: calling a
+non-inlined step from the loop instead costs 12 % of a warm run, measured),
+and ~25 callees of 0.05 to 0.5 s.  Warm speed unchanged (kernel-only paired
+ratios after/before: 0.999 paper case, 0.978 ``gripper_1khz_preview``, 1.003
+``gripper_1khz_setpoint``, 0.997 ``paper_moving``), every array of
+``simulate`` and ``simulate_batch`` on every shipped design and variant equal
+bit for bit (603 arrays).
 """
 from __future__ import annotations
 
