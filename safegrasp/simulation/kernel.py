@@ -153,8 +153,7 @@ def variant(P, Q) -> tuple:
     a specialisation of its own, compiled (and cached) on its first use, and
     a first run compiles only what its design uses (issue 22).
     """
-    # one rule for one run and for a batch; one run's entries as Python numbers (numpy's reductions on one
-    # element cost more than the rest of simulate's wrapper)
+    # one rule for one run and a batch; one run's entries as Python numbers (numpy reductions cost more there)
     P, Q = np.asarray(P), np.asarray(Q)
     one = P.ndim == 1
     nf, nm, rf, rm = (P[..., f].item() if one else P[..., f] for f in
@@ -203,8 +202,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
     setpoint = Q[L.Q.interface] == SETPOINT and not open_loop
     dL, f_floor, res, R = Q[L.Q.latency_steps], P[L.P.floor], P[L.P.setpoint_step], k * P[L.P.max_speed]
     q_head, q_n, u0_called, s0 = 0, 0, False, 0.0
-    # the code of a setpoint gripper, the sensor of the hardware loop and a custom law sits behind tests of their
-    # variant arguments (not of the scenario's flags): numba prunes those before it compiles (kernel.variant)
+    # setpoint gripper, hardware sensor, custom law: behind tests of the variant arguments, pruned before typing
     if gripper is not None:
         q_cap = dL // every + 2
         q_row, q_T = np.zeros(q_cap, np.int64), np.zeros(q_cap)
@@ -235,8 +233,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
     V1, _ = _jaw_velocity(h, zero, seg_t, seg_v, seg_a, eps)
     r0 = prox_step_call(-h * g - (V1 - V_prev), 0.0, N, m, I, mu, b, c, h, tol)
     Nf, Ff, Mf = N, r0[2], r0[3] + c * r0[2]
-    # what the sensor reads is used only by the controller and the history: a constant grip run without one
-    # need not draw it (the noise is counter-based, so nothing else changes)
+    # read only by the controller and the history: a constant grip without one need not draw it (counter noise)
     read = closed or record
     ideal = sN == 0.0 and sM == 0.0 and qF == 0.0 and qM == 0.0 and d == 0
     noisy = sN > 0.0 or sM > 0.0
@@ -364,8 +361,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
         stop = _stop_code(w, om, x, N, y, th, F, Mo, max_slip, max_rot, bad)
         if stop != NOT_STOPPED:
             _store_stop(S, stop)
-            # the last row stepped is always in the history; a call of its own here, not one more condition
-            # on the record above, which costs 4 % of a run (measured)
+            # the last row stepped is always kept (its own call: one more test above costs 4 % of a run)
             if record and to_record != rec and i != n:
                 r_out = _record_row(H, r_out, t, N, F, Mo, w, om, y, th, x, mu_used, mode, Vt, u_used, Nm, Fm,
                                     Mm, u, cs[L.CS.c_hat], xd)
@@ -433,8 +429,7 @@ def _stop_code(w, om, x, N, y, th, F, Mo, max_slip, max_rot, law_bad):
     :data:`STOP_NONFINITE`, :data:`STOP_SLIP`, :data:`STOP_ROTATION` or 0."""
     if law_bad:
         return STOP_LAW
-    # all finite exactly when this sum is not NaN (a finite x gives x*0 = +-0, an inf or a NaN gives NaN):
-    # one test instead of eight (measured: 2.7 % of a run)
+    # all finite exactly when this sum is not NaN (x*0 is +-0 or NaN): one test, not eight (2.7 % of a run)
     z = w * 0.0 + om * 0.0 + x * 0.0 + N * 0.0 + y * 0.0 + th * 0.0 + F * 0.0 + Mo * 0.0
     if z != z:
         return STOP_NONFINITE
