@@ -60,11 +60,15 @@ class CompiledOnly(CPUDispatcher):
 
     def __call__(self, *args, **kwargs):
         raise SimulationError(f"{self.py_func.__module__}.{self.py_func.__qualname__} is compiled for compiled "
-                        "callers only (safegrasp.jitcache.INNER: it has no Python wrapper)")
+                              "callers only (safegrasp.jitcache.INNER: it has no Python wrapper)")
 
 
 def refresh(module_name: str) -> None:
-    """Flush the cache of every dispatcher of ``module_name`` if the sources changed."""
+    """Flush the cache of every dispatcher of ``module_name`` if the sources changed.
+
+    Called once at the end of every module of :data:`JIT_MODULES`, it is also where a dispatcher compiled
+    with :data:`INNER` becomes a :class:`CompiledOnly` (before any call could reach its missing entry point).
+    """
     from .util.io import atomic_write_text
     mod = sys.modules[module_name]
     stamp = fingerprint()

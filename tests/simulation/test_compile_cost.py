@@ -9,8 +9,10 @@
 from __future__ import annotations
 
 import importlib
+import os
 import subprocess
 import sys
+import tempfile
 
 import numpy as np
 import pytest
@@ -77,8 +79,6 @@ for f in (sensing.sensor_start, sensing.sensor_refill, sensing.noise_key, sensin
     assert not f.overloads, f.py_func.__name__
 print("ok", r.summary()["steps"])
 """
-    import os
-    import tempfile
     with tempfile.TemporaryDirectory() as cache:
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600,
                              env=dict(os.environ, NUMBA_CACHE_DIR=cache))
