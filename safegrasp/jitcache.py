@@ -18,7 +18,7 @@ from numba.core.registry import CPUDispatcher
 
 from .errors import SimulationError
 
-__all__ = ["refresh", "fingerprint", "JIT_MODULES", "JIT", "INNER", "CompiledOnly"]
+__all__ = ["refresh", "fingerprint", "JIT_MODULES", "JIT", "INNER", "STAGE", "CompiledOnly"]
 
 #: The options of every compiled function of the package.  ``error_model="numpy"``: a float division by
 #: zero gives inf or NaN as in numpy instead of a Python exception, so the compiled code carries no
@@ -27,7 +27,8 @@ __all__ = ["refresh", "fingerprint", "JIT_MODULES", "JIT", "INNER", "CompiledOnl
 #: ``no_cfunc_wrapper``: numba would also compile a C-callable wrapper of every function, which nothing of the
 #: package calls (Python calls go through the CPython wrapper, compiled code calls the function itself); leaving
 #: it out saves about a quarter of each small function's first compile (issue 22).
-JIT = dict(cache=True, nogil=True, error_model="numpy", no_cfunc_wrapper=True)
+#: ``forceinline=False`` set, not left to its default: numba passes an unset one down from the caller.
+JIT = dict(cache=True, nogil=True, error_model="numpy", no_cfunc_wrapper=True, forceinline=False)
 
 #: The options of a function that only compiled code calls: no CPython wrapper either, which is another
 #: quarter of a small function's first compile.  A call from Python would find no entry point, so
@@ -35,10 +36,17 @@ JIT = dict(cache=True, nogil=True, error_model="numpy", no_cfunc_wrapper=True)
 #: (:class:`CompiledOnly`).
 INNER = dict(JIT, no_cpython_wrapper=True)
 
+#: The options of a stage of the simulator's loop (the contact step, the drive, the sensor's filter, the
+#: tally): numba compiles it once, as a function of its own, and LLVM inlines its machine code into every
+#: caller (``forceinline``), so the loop runs as if it were written out.  numba's own inlining
+#: (``inline="always"``) would type and lower the stage again inside every caller: the contact step was
+#: compiled twice, and the simulator's first compile took ~25 % longer (issue 22).
+STAGE = dict(JIT, forceinline=True)
+
 #: Modules of the package that hold cached numba functions.
 JIT_MODULES = ("jitcache.py", "physics/contact.py", "physics/estimators.py", "physics/preview.py", "physics/reflex.py",
                "physics/controllers.py", "physics/drive.py", "physics/setpoint.py",
-               "physics/sensing.py", "simulation/law_stage.py", "simulation/kernel.py",
+               "physics/sensing.py", "simulation/law_stage.py", "simulation/record.py", "simulation/kernel.py",
                "simulation/batch.py")
 
 _PACKAGE = Path(__file__).resolve().parent

@@ -35,7 +35,7 @@ __all__ = [
     "MODES", "STICK", "INCIPIENT_TRANSLATIONAL", "INCIPIENT_ROTATIONAL", "TRANSLATIONAL_SLIP",
     "ROTATIONAL_SLIP", "friction_wrench", "in_limit_set", "limit_moment", "n_min", "n_req",
     "mu_from_wrench", "grip_margin", "classify", "proximal_step", "dissipation", "prox_step", "n_req_kernel",
-    "mu_from_wrench_kernel", "prox_step_call", "STICK_ROUNDING",
+    "mu_from_wrench_kernel", "STICK_ROUNDING",
 ]
 
 #: Mode labels, indexed by the integer codes used in arrays.
@@ -149,7 +149,10 @@ def _cubic_roots(p, q):
     if p == 0.0:
         return 1, 0.0, 0.0, 0.0
     r = 2.0 * math.sqrt(-p / 3.0)
-    arg = min(1.0, max(-1.0, 3.0 * q / (p * r)))
+    # clipped to [-1, 1] as min(1, max(-1, .)) does, written out: the builtins compile as functions of their own
+    arg = 3.0 * q / (p * r)
+    arg = arg if arg > -1.0 else -1.0
+    arg = arg if arg < 1.0 else 1.0
     phi = math.acos(arg) / 3.0
     z0 = _newton_polish(r * math.cos(phi), p, q)
     z1 = _newton_polish(r * math.cos(phi - 2.0 * math.pi / 3.0), p, q)
@@ -169,9 +172,9 @@ def _stick_mode(F, Mo, N, mu, b, tol):
     return INCIPIENT_ROTATIONAL
 
 
-# inlined into its callers (numba IR): the simulator's step is a chain of dependent operations, and a call with
-# its spills and returned tuple sits on that chain (measured: ~0.1 ms of a 30 000-step run)
-@njit(**jitcache.JIT, inline="always")
+# inlined into its callers (jitcache.STAGE): the simulator's step is a chain of dependent operations, and a call
+# with its spills and returned tuple sits on that chain (measured: ~0.1 ms of a 30 000-step run)
+@njit(**jitcache.STAGE)
 def prox_step(w_hat, om_hat, N, m, I, mu, b, c, h, tol):
     """One exact (Moreau-Jean) velocity step of the grasp.
 
@@ -247,13 +250,6 @@ def prox_step(w_hat, om_hat, N, m, I, mu, b, c, h, tol):
     # Only reached when rounding puts the exact solution on a mode boundary:
     # the minimiser is still among the candidates, so take the least objective.
     return r_any
-
-
-@njit(**jitcache.INNER)
-def prox_step_call(w_hat, om_hat, N, m, I, mu, b, c, h, tol):
-    """:func:`prox_step` as a call of its own: for a caller's one step outside its loop, where another inlined
-    copy would only cost compile time (issue 22)."""
-    return prox_step(w_hat, om_hat, N, m, I, mu, b, c, h, tol)
 
 
 # --------------------------------------------------------------------------

@@ -46,7 +46,7 @@ from .reflex import (T_PROBE_SLIDE, detect, drive_model, episode, friction_to_pl
                      reflex_command, steady_code)
 
 __all__ = ["CONTROLLERS", "COM_ESTIMATORS", "FORCE", "LIMIT_SURFACE", "CONSTANT", "PREVIEW", "CUSTOM", "PAPER_GAINS", "closing_speed", "force_demand",
-           "demand_kernel", "command_kernel", "controller_reset", "controller_step", "feedback_step", "STATE_FIELDS",
+           "demand_kernel", "command_kernel", "controller_reset", "speed_reset", "controller_step", "feedback_step", "STATE_FIELDS",
            "STATE_SIZE"]
 
 #: Controller kinds, indexed by the integer codes the compiled kernel uses.
@@ -84,13 +84,20 @@ STATE_FIELDS = L.names(L.CS)
 @njit(**jitcache.JIT)
 def controller_reset(cs, P, Q):
     """Set the state ``cs`` of the controller packed in ``P, Q`` to its value before the first call."""
+    speed_reset(cs, P, Q)
+    if Q[L.Q.interface] == SETPOINT:
+        setpoint_reset(cs, P, Q)
+
+
+# inlined into the simulator, which calls setpoint_reset only in its variant with a setpoint gripper (issue 22)
+@njit(**jitcache.INNER)
+def speed_reset(cs, P, Q):
+    """:func:`controller_reset` of a speed-driven gripper's controller (every entry of ``cs`` set)."""
     for i in range(cs.size):
         cs[i] = 0.0
     if Q[L.Q.estimator] == KNOWN:
         cs[L.CS.mu_hat] = P[L.P.mu]
     cs[L.CS.c_req], cs[L.CS.m_req] = P[L.P.c_worst], P[L.P.m_hi]
-    if Q[L.Q.interface] == SETPOINT:
-        setpoint_reset(cs, P, Q)
 
 
 @njit(**jitcache.JIT)

@@ -45,8 +45,8 @@ def _lag(x, xd, u, tau, t, e):
     return x + (u * t + (xd - u) * tau * (1.0 - e)), u + (xd - u) * e
 
 
-# inlined into the simulator's loop (numba IR), where a call sits on the step's chain of dependent operations
-@njit(**jitcache.JIT, inline="always")
+# inlined into the simulator's loop (jitcache.STAGE), where a call sits on the step's chain of dependent operations
+@njit(**jitcache.STAGE)
 def jaw_step(x, xd, u, h, tau, lag, a_max):
     """Jaw displacement and closing speed ``(x, xd)`` after one step ``h`` under the held command ``u``.
 
@@ -74,7 +74,7 @@ def jaw_step(x, xd, u, h, tau, lag, a_max):
     return x1 + u * (h - t1), u
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.STAGE)
 def stall(x, xd, k, max_force):
     """Apply the drive's force limit: ``(x, xd, N)`` with ``N = min(k*max(x, 0), max_force)``.
 
@@ -97,7 +97,7 @@ def setpoint_target(s, resolution, floor, cap):
     return T
 
 
-@njit(**jitcache.JIT, inline="always")
+@njit(**jitcache.STAGE)
 def _regulate(N, T, t, tau, e, R):
     """:func:`regulate` with ``e = exp(-t/tau)`` given (used when the rate limit does not bind)."""
     d = T - N
@@ -131,7 +131,7 @@ def regulate(N, T, t, tau, R):
 
 
 # inlined into the simulator's loop, like the velocity drive's jaw_step
-@njit(**jitcache.JIT, inline="always")
+@njit(**jitcache.STAGE)
 def setpoint_step(N, T, h, tau, lag, R):
     """The force after one simulator step ``h`` toward the held target ``T``; ``lag = exp(-h/tau)`` (0 if ``tau = 0``)."""
     return _regulate(N, T, h, tau, lag, R)

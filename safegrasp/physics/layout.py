@@ -146,7 +146,7 @@ class S(IntEnum):
 
 
 #: Where the mode counts start in ``S``: the count of mode ``j`` is ``S[MODE_COUNTS + j]``.
-MODE_COUNTS = S.n_stick
+MODE_COUNTS = int(S.n_stick)
 
 
 class H(IntEnum):
@@ -221,6 +221,14 @@ class CS(IntEnum):
     ring = 30               #: first of RING entries: the jaws' modelled displacement over each of the last
                             #: periods, newest first (m): what the delayed sample has not seen yet
 
+
+# Every entry also as a plain int, ``P_mu`` for ``P.mu`` (and ``Q_...``, ``S_...``, ``H_...``, ``CL_...``,
+# ``CS_...``), for the simulator's compiled code.  The machine code is the same as with the enum's member,
+# the compile is not: numba types each use of an IntEnum member through its conversion rules, and
+# ``kernel.run`` indexes these vectors ~150 times (measured: ~9 % of its first compile, issue 22), while a
+# module's int is a constant to numba.
+for _layout in (P, Q, S, H, CL, CS):
+    globals().update({f"{_layout.__name__}_{_entry.name}": int(_entry) for _entry in _layout})
 
 #: Controller periods of jaw motion the preview law remembers (``CS.ring`` onwards): the sensor delay it
 #: can see through, in periods (a longer delay is refused for the preview law).

@@ -245,7 +245,7 @@ def measure(sN, sM, qF, qM, Nf, Ff, Mf, dN, dF, dM):
     return quantise(Nf, qF), quantise(Ff, qF), quantise(Mf, qM)
 
 
-@njit(**jitcache.JIT, inline="always")
+@njit(**jitcache.STAGE)
 def sensor_filter(alpha, Nf, Ff, Mf, N, F, Mo):
     """One simulator step of the analog low-pass ``y <- alpha*y + (1 - alpha)*x`` (``alpha = 0``: none)."""
     if alpha > 0.0:

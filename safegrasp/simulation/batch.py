@@ -483,6 +483,7 @@ def simulate_batch(design: Design, scenarios: Mapping[str, Any], parallel: bool 
     S = np.zeros((n, len(L.S)))
     (_run_parallel if parallel and n > 1 else _run_serial)(P, Q, seg_t, seg_v, seg_a, seg_n, S,
                                                             kernel.law_pointer(design), *kernel.variant(P, Q))
+    kernel.check_variant(S)
     return BatchResult(design=design, scenarios={k: (v if v.ndim else v[()]) for k, v in cols.items()}, S=S,
                        dt=h, max_slip=P[:, L.P.max_slip].copy(), max_rotation=P[:, L.P.max_rotation].copy(),
                        max_normal_force=crush)

@@ -49,29 +49,27 @@ from numba import njit
 from .. import jitcache
 from ..errors import SimulationError
 from ..physics import layout as L
-from ..physics.contact import INCIPIENT_ROTATIONAL, STICK, prox_step, prox_step_call
-from ..physics.controllers import CONSTANT, CUSTOM, PREVIEW, controller_reset, controller_step, feedback_step
+from ..physics.contact import STICK, prox_step
+from ..physics.controllers import CONSTANT, CUSTOM, PREVIEW, controller_step, feedback_step, speed_reset
 from ..physics.drive import jaw_step, setpoint_step, setpoint_target, stall
 from ..physics.layout import STATE_SIZE
 from ..physics.sensing import measure, noise_key, sensor_filter, sensor_refill, sensor_start
-from ..physics.setpoint import SETPOINT
+from ..physics.setpoint import SETPOINT, setpoint_reset
 from .law_stage import law_call, law_log_rows, law_start
 from .packing import DIRECT_KEYS, Packed, law_pointer, pack
+from .record import (LAW_NONFINITE, NO_VARIANT, NONFINITE, NOT_STOPPED, OK, STOP_ROTATION, STOP_SLIP, finish,
+                     log_call, record_row, stop_code, store_stop, tally)
 
-__all__ = ["pack", "Packed", "run", "variant", "jaw_velocity_grid", "P_FIELDS", "Q_FIELDS", "S_FIELDS", "H_FIELDS",
+__all__ = ["pack", "Packed", "run", "variant", "check_variant", "jaw_velocity_grid", "P_FIELDS", "Q_FIELDS", "S_FIELDS", "H_FIELDS",
            "CL_FIELDS", "DIRECT_KEYS", "new_summary", "new_history", "new_controller_log", "history_rows",
            "controller_calls", "log_in_history", "controller_log_columns",
-           "law_pointer", "NO_SCHEDULE", "OK", "NONFINITE", "LAW_NONFINITE", "NOT_STOPPED", "STOP_SLIP",
+           "law_pointer", "NO_SCHEDULE", "OK", "NONFINITE", "LAW_NONFINITE", "NO_VARIANT", "NOT_STOPPED", "STOP_SLIP",
            "STOP_ROTATION"]
 
 #: Names of the entries of the packed vectors and arrays, in order (:mod:`safegrasp.physics.layout`).
 P_FIELDS, Q_FIELDS, S_FIELDS = L.names(L.P), L.names(L.Q), L.names(L.S)
 H_FIELDS, CL_FIELDS = L.names(L.H), L.names(L.CL)
 
-# status / stopped codes (S[status], S[stopped]); LAW_NONFINITE: a custom law's command or next state was not
-# finite; STOP_NONFINITE and STOP_LAW only between the loop's stages
-OK, NONFINITE, LAW_NONFINITE = 0, 1, 2
-NOT_STOPPED, STOP_SLIP, STOP_ROTATION, STOP_NONFINITE, STOP_LAW = 0, 1, 2, 3, 4
 
 def new_summary():
     return np.zeros(len(L.S))
@@ -87,7 +85,6 @@ def controller_calls(n_steps: int, sample_every: int) -> int:
     return n_steps // sample_every + 1
 
 
-@njit(**jitcache.JIT)
 def log_in_history(sample_every, record_every):
     """Whether the controller's log is a part of the history, and :func:`run` does not write ``CL``.
 
@@ -96,6 +93,10 @@ def log_in_history(sample_every, record_every):
     ``t = 0``), and a second copy would cost a fifth of the recording.
     """
     return sample_every == record_every
+
+
+# the same rule inlined into run (a Python call of a compiled one would compile it on its own)
+_log_in_history = njit(**jitcache.JIT, inline="always")(log_in_history)
 
 
 def controller_log_columns(n_steps: int, sample_every: int, record_every: int = 0) -> int:
@@ -176,34 +177,69 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
     state; 0 there stops the run as a non-finite command).  ``preview``,
     ``hardware`` (the sensor), ``lawful`` (a custom law), ``gripper`` (a setpoint gripper): what the scenario
     may need, from :func:`variant` (``None``:
-    that code is not compiled in; a scenario that needs it raises
+    that code is not compiled in; a scenario that needs it is not stepped: ``S[status] =``
+    :data:`NO_VARIANT`, which :func:`check_variant` raises as a
     :class:`~safegrasp.errors.SimulationError`).  Returns the number of rows stepped
     (with ``record``: the number of rows kept, in ``H[:, 1:]``).
     """
-    m, I, c, b, mu, g, h = P[L.P.m], P[L.P.I], P[L.P.c], P[L.P.b], P[L.P.mu], P[L.P.g], P[L.P.h]
-    k, tau, a_max, f_max, tol = P[L.P.k], P[L.P.tau], P[L.P.max_accel], P[L.P.max_force], P[L.P.tol]
-    kind, est, every, n = Q[L.Q.controller], Q[L.Q.estimator], Q[L.Q.sample_every], Q[L.Q.n_steps]
-    s_every, d, rec = Q[L.Q.sensor_every], Q[L.Q.delay_samples], Q[L.Q.record_every]
-    sN, sM, qF, qM = P[L.P.noise_force], P[L.P.noise_moment], P[L.P.resolution_force], P[L.P.resolution_moment]
+    m = P[L.P_m]
+    I = P[L.P_I]
+    c = P[L.P_c]
+    b = P[L.P_b]
+    mu = P[L.P_mu]
+    g = P[L.P_g]
+    h = P[L.P_h]
+    k = P[L.P_k]
+    tau = P[L.P_tau]
+    a_max = P[L.P_max_accel]
+    f_max = P[L.P_max_force]
+    tol = P[L.P_tol]
+    kind = Q[L.Q_controller]
+    est = Q[L.Q_estimator]
+    every = Q[L.Q_sample_every]
+    n = Q[L.Q_n_steps]
+    s_every, d, rec = Q[L.Q_sensor_every], Q[L.Q_delay_samples], Q[L.Q_record_every]
+    sN = P[L.P_noise_force]
+    sM = P[L.P_noise_moment]
+    qF = P[L.P_resolution_force]
+    qM = P[L.P_resolution_moment]
     # the loop's parameters as locals: the compiler cannot keep P's entries in registers across writes to S
-    alpha, max_slip, max_rot, contact = P[L.P.alpha], P[L.P.max_slip], P[L.P.max_rotation], P[L.P.contact]
-    kN, kmu, v, vmax, sF, sM_eff = P[L.P.k_N], P[L.P.k_mu], P[L.P.v], P[L.P.max_speed], P[L.P.sigma_F], P[L.P.sigma_M]
+    alpha = P[L.P_alpha]
+    max_slip = P[L.P_max_slip]
+    max_rot = P[L.P_max_rotation]
+    contact = P[L.P_contact]
+    kN = P[L.P_k_N]
+    kmu = P[L.P_k_mu]
+    v = P[L.P_v]
+    vmax = P[L.P_max_speed]
+    sF = P[L.P_sigma_F]
+    sM_eff = P[L.P_sigma_M]
     eps = 1e-9 * h
-    _check_variant(P, Q, preview, hardware, lawful, gripper)
     for q in range(S.size):
         S[q] = 0.0
+    if _lacks_variant(P, Q, preview, hardware, lawful, gripper):
+        S[L.S_status] = NO_VARIANT
+        n = 0       # no step (the setup's code for what is missing is pruned; a return here costs 2 % of a run)
     open_loop = N_sched.size > 0
-    N = N_sched[0] if open_loop else (P[L.P.normal_force] if kind == CONSTANT else P[L.P.N0])
+    N = N_sched[0] if open_loop else (P[L.P_normal_force] if kind == CONSTANT else P[L.P_N0])
     closed = kind != CONSTANT and not open_loop
     lag = math.exp(-h / tau) if tau > 0.0 else 0.0
-    cs = np.empty(STATE_SIZE)       # controller_reset sets every entry
-    controller_reset(cs, P, Q)
+    cs = np.empty(STATE_SIZE)       # speed_reset sets every entry
+    speed_reset(cs, P, Q)           # controller_reset, its setpoint part below
     # a setpoint gripper: the setpoints on their way (row they take effect from, target), the target now
-    setpoint = Q[L.Q.interface] == SETPOINT and not open_loop
-    dL, f_floor, res, R = Q[L.Q.latency_steps], P[L.P.floor], P[L.P.setpoint_step], k * P[L.P.max_speed]
-    q_head, q_n, u0_called, s0 = 0, 0, False, 0.0
+    setpoint = Q[L.Q_interface] == SETPOINT and not open_loop
+    dL = Q[L.Q_latency_steps]
+    f_floor = P[L.P_floor]
+    res = P[L.P_setpoint_step]
+    R = k * P[L.P_max_speed]
+    q_head = 0
+    q_n = 0
+    u0_called = False
+    s0 = 0.0
     # setpoint gripper, hardware sensor, custom law: behind tests of the variant arguments, pruned before typing
     if gripper is not None:
+        if Q[L.Q_interface] == SETPOINT:
+            setpoint_reset(cs, P, Q)
         q_cap = dL // every + 2
         q_row, q_T = np.zeros(q_cap, np.int64), np.zeros(q_cap)
     if lawful is not None:
@@ -211,18 +247,18 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
     custom, bad = closed and kind == CUSTOM, False
     zero = np.int64(0)      # not the literal 0: numba would compile a callee once more for a literal argument
     u_lim = math.inf if setpoint else vmax      # on a setpoint gripper a custom law's command is a force (N)
-    log = record and (kind == CUSTOM or not log_in_history(every, rec))
+    log = record and (kind == CUSTOM or not _log_in_history(every, rec))
     if gripper is not None and setpoint:
         if kind == CONSTANT:
-            s0 = P[L.P.normal_force]
-        elif Q[L.Q.closes] == 1:      # the grasp closes at the first setpoint: the law decides it at first touch
+            s0 = P[L.P_normal_force]
+        elif Q[L.Q_closes] == 1:      # the grasp closes at the first setpoint: the law decides it at first touch
             if custom:
                 if lawful is not None:
                     s0, bad = law_call(law, 0.0, 0.0, 0.0, 0.0, xs, xn, pv, nx, u_lim, log, CL, zero)
             elif preview is not None:    # the only other law a setpoint gripper takes
                 s0 = controller_step(cs, P, Q, seg_t, seg_v, seg_a, 0.0, 0.0, 0.0, 0.0)
             u0_called = True
-        N = setpoint_target(s0, res, f_floor, f_max) if Q[L.Q.closes] == 1 else min(max(P[L.P.N0], f_floor), f_max)
+        N = setpoint_target(s0, res, f_floor, f_max) if Q[L.Q_closes] == 1 else min(max(P[L.P_N0], f_floor), f_max)
         T_now = N
         if kind == CONSTANT or u0_called:
             q_row[0], q_T[0], q_n = dL + 1, setpoint_target(s0, res, f_floor, f_max), 1
@@ -231,26 +267,33 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
     # what the sensor reads at t = 0: the friction the first step needs with N(0)
     V_prev = seg_v[0]
     V1, _ = _jaw_velocity(h, zero, seg_t, seg_v, seg_a, eps)
-    r0 = prox_step_call(-h * g - (V1 - V_prev), 0.0, N, m, I, mu, b, c, h, tol)
+    r0 = prox_step(-h * g - (V1 - V_prev), 0.0, N, m, I, mu, b, c, h, tol)
     Nf, Ff, Mf = N, r0[2], r0[3] + c * r0[2]
     # read only by the controller and the history: a constant grip without one need not draw it (counter noise)
     read = closed or record
     ideal = sN == 0.0 and sM == 0.0 and qF == 0.0 and qM == 0.0 and d == 0
     noisy = sN > 0.0 or sM > 0.0
     if hardware is not None:
-        key = noise_key(Q[L.Q.seed])
+        key = noise_key(Q[L.Q_seed])
         dev, words, line, B, Nm, Fm, Mm = sensor_start(key, n // s_every, d, ideal, noisy, sN, sM, qF, qM, Nf, Ff,
                                                        Mf, hardware)
-    else:       # an ideal sensor (_check_variant): it reads the signal, as sensor_start's ideal sensor
-        B, Nm, Fm, Mm = 1, Nf, Ff, Mf
+    else:       # an ideal sensor (_lacks_variant): it reads the signal, as sensor_start's ideal sensor
+        B = 1
+        Nm = Nf
+        Fm = Ff
+        Mm = Mf
     slot = B                # the first sample draws the first block
     # counters instead of i % period: integer division costs more than the friction step's arithmetic
-    to_sample, to_call, to_record, j_sample, k_call = s_every, every, rec, 0, zero
+    to_sample = s_every
+    to_call = every
+    to_record = rec
+    j_sample = 0
+    k_call = zero
     u = 0.0
     if u0_called:
         u = s0
         if log and not custom:      # a custom law's call logged itself
-            _log_call(CL, zero, 0.0, 0.0, 0.0, 0.0, u)
+            log_call(CL, zero, 0.0, 0.0, 0.0, 0.0, u)
     elif custom:
         if lawful is not None:
             u, bad = law_call(law, 0.0, Nm, Fm, Mm, xs, xn, pv, nx, u_lim, log, CL, zero)
@@ -258,28 +301,45 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
             q_row[0], q_T[0], q_n = dL + 1, setpoint_target(u, res, f_floor, f_max), 1
     elif closed:
         if kind != PREVIEW:     # the loop's call below, at t = 0
-            u, cs[L.CS.mu_hat] = feedback_step(kind, est, cs[L.CS.mu_hat], Nm, Fm, Mm, b, mu, contact, sF, sM_eff,
+            u, cs[L.CS_mu_hat] = feedback_step(kind, est, cs[L.CS_mu_hat], Nm, Fm, Mm, b, mu, contact, sF, sM_eff,
                                                kmu, kN, v, vmax)
-            cs[L.CS.u] = u
+            cs[L.CS_u] = u
         elif preview is not None:
             u = controller_step(cs, P, Q, seg_t, seg_v, seg_a, 0.0, Nm, Fm, Mm)
         if gripper is not None and setpoint:
             q_row[0], q_T[0], q_n = dL + 1, setpoint_target(u, res, f_floor, f_max), 1
         if log:
-            _log_call(CL, zero, 0.0, Nm, Fm, Mm, u)
+            log_call(CL, zero, 0.0, Nm, Fm, Mm, u)
     elif gripper is not None and setpoint:
         u = s0
-    w, om, y, th, xd, F, Mo, j, mode, rows, r_out = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, zero, STICK, 0, 0
-    sumN, sumN2, peakN, last_slide, was_stuck, events, max_y, max_th = 0.0, 0.0, 0.0, 0, False, 0, 0.0, 0.0
-    mu_used = cs[L.CS.mu_hat]
+    w = 0.0
+    om = 0.0
+    y = 0.0
+    th = 0.0
+    xd = 0.0
+    F = 0.0
+    Mo = 0.0
+    j = zero
+    mode = STICK
+    rows = 0
+    r_out = 0
+    sumN = 0.0
+    sumN2 = 0.0
+    peakN = 0.0
+    last_slide = 0
+    was_stuck = False
+    events = 0
+    max_y = 0.0
+    max_th = 0.0
+    mu_used = cs[L.CS_mu_hat]
     if record:   # column 0: the state at t = 0, as the first controller call saw it
         seen = 0.0 if u0_called else 1.0     # a grasp that closed at its first setpoint: that call saw first touch
-        r_out = _record_row(H, zero, 0.0, N, Ff, Mf, 0.0, 0.0, 0.0, 0.0, x, mu_used, zero + STICK, V_prev, 0.0,
-                            seen * Nm, seen * Fm, seen * Mm, u, cs[L.CS.c_hat], xd)
+        r_out = record_row(H, zero, 0.0, N, Ff, Mf, 0.0, 0.0, 0.0, 0.0, x, mu_used, zero + STICK, V_prev, 0.0,
+                            seen * Nm, seen * Fm, seen * Mm, u, cs[L.CS_c_hat], xd)
     for i in range(1, n + 1):
         t = i * h
         u_used = u
-        mu_used = cs[L.CS.mu_hat]
+        mu_used = cs[L.CS_mu_hat]
         # 1. the drive
         if open_loop:
             N = N_sched[i - 1]
@@ -337,12 +397,12 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
                     if preview is not None:
                         u = controller_step(cs, P, Q, seg_t, seg_v, seg_a, t, Nm, Fm, Mm)
                 else:   # the same law from plain floats: an array-passing call costs more than the law
-                    u, cs[L.CS.mu_hat] = feedback_step(kind, est, cs[L.CS.mu_hat], Nm, Fm, Mm, b, mu, contact, sF,
+                    u, cs[L.CS_mu_hat] = feedback_step(kind, est, cs[L.CS_mu_hat], Nm, Fm, Mm, b, mu, contact, sF,
                                                        sM_eff, kmu, kN, v, vmax)
-                    cs[L.CS.u] = u
+                    cs[L.CS_u] = u
                 if log:
                     k_call += 1
-                    _log_call(CL, k_call, t, Nm, Fm, Mm, u)
+                    log_call(CL, k_call, t, Nm, Fm, Mm, u)
             if setpoint and closed:     # on its way: it takes effect latency steps after this row
                 if gripper is not None:
                     slot_q = q_head + q_n if q_head + q_n < q_cap else q_head + q_n - q_cap
@@ -353,146 +413,44 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
         to_record -= 1
         if record and (to_record == 0 or i == n):
             to_record = rec
-            r_out = _record_row(H, r_out, t, N, F, Mo, w, om, y, th, x, mu_used, mode, Vt, u_used, Nm, Fm, Mm, u,
-                                cs[L.CS.c_hat], xd)
+            r_out = record_row(H, r_out, t, N, F, Mo, w, om, y, th, x, mu_used, mode, Vt, u_used, Nm, Fm, Mm, u,
+                                cs[L.CS_c_hat], xd)
         S[L.MODE_COUNTS + mode] += 1.0
-        sumN, sumN2, peakN, last_slide, was_stuck, events, max_y, max_th = _tally(
+        sumN, sumN2, peakN, last_slide, was_stuck, events, max_y, max_th = tally(
             i, N, y, th, mode, sumN, sumN2, peakN, last_slide, was_stuck, events, max_y, max_th)
-        stop = _stop_code(w, om, x, N, y, th, F, Mo, max_slip, max_rot, bad)
+        stop = stop_code(w, om, x, N, y, th, F, Mo, max_slip, max_rot, bad)
         if stop != NOT_STOPPED:
-            _store_stop(S, stop)
+            store_stop(S, stop)
             # the last row stepped is always kept (its own call: one more test above costs 4 % of a run)
             if record and to_record != rec and i != n:
-                r_out = _record_row(H, r_out, t, N, F, Mo, w, om, y, th, x, mu_used, mode, Vt, u_used, Nm, Fm,
-                                    Mm, u, cs[L.CS.c_hat], xd)
+                r_out = record_row(H, r_out, t, N, F, Mo, w, om, y, th, x, mu_used, mode, Vt, u_used, Nm, Fm,
+                                    Mm, u, cs[L.CS_c_hat], xd)
             break
-    S[L.S.slip_events], S[L.S.max_abs_slip], S[L.S.max_abs_rotation] = events, max_y, max_th
-    _finish(S, rows, N, peakN, y, th, last_slide, mode, sumN, sumN2, mu_used, w, om, F, Mo, cs[L.CS.c_hat])
-    S[L.S.episodes], S[L.S.first_episode] = cs[L.CS.episodes], cs[L.CS.first_episode]
-    S[L.S.needed_force] = cs[L.CS.needed]
+    S[L.S_slip_events], S[L.S_max_abs_slip], S[L.S_max_abs_rotation] = events, max_y, max_th
+    finish(S, rows, N, peakN, y, th, last_slide, mode, sumN, sumN2, mu_used, w, om, F, Mo, cs[L.CS_c_hat])
+    S[L.S_episodes], S[L.S_first_episode] = cs[L.CS_episodes], cs[L.CS_first_episode]
+    S[L.S_needed_force] = cs[L.CS_needed]
     return r_out - 1 if record else rows
 
 
+# a status, not an exception: the code that raises one from compiled code costs more to compile than the run's setup
 @njit(**jitcache.INNER)
-def _check_variant(P, Q, preview, hardware, lawful, gripper):
-    """Refuse a scenario that needs code its variant of :func:`run` was compiled without (:func:`variant`)."""
-    kind = Q[L.Q.controller]
-    if preview is None and kind == PREVIEW:
-        raise SimulationError("kernel.run: a preview-law scenario with preview = None (see kernel.variant)")
-    quiet = (P[L.P.noise_force] == 0.0 and P[L.P.noise_moment] == 0.0 and P[L.P.resolution_force] == 0.0
-             and P[L.P.resolution_moment] == 0.0 and Q[L.Q.delay_samples] == 0)
-    if hardware is None and not quiet:
-        raise SimulationError("kernel.run: a sensor with noise, quantisation or delay with hardware = None (see "
-                              "kernel.variant)")
-    if gripper is None and Q[L.Q.interface] == SETPOINT:
-        raise SimulationError("kernel.run: a setpoint gripper with gripper = None (see kernel.variant)")
-    if lawful is None and kind == CUSTOM:
-        raise SimulationError("kernel.run: a custom-law scenario with lawful = None (see kernel.variant)")
+def _lacks_variant(P, Q, preview, hardware, lawful, gripper):
+    """Whether the scenario needs code its variant of :func:`run` was compiled without (:func:`variant`)."""
+    kind = Q[L.Q_controller]
+    quiet = (P[L.P_noise_force] == 0.0 and P[L.P_noise_moment] == 0.0 and P[L.P_resolution_force] == 0.0
+             and P[L.P_resolution_moment] == 0.0 and Q[L.Q_delay_samples] == 0)
+    return ((preview is None and kind == PREVIEW) or (hardware is None and not quiet)
+            or (gripper is None and Q[L.Q_interface] == SETPOINT) or (lawful is None and kind == CUSTOM))
 
 
-@njit(**jitcache.INNER)
-def _store_stop(S, stop):
-    """Why the run stopped, into ``S``: a non-finite state or law output in ``status``, else ``stopped``."""
-    if stop == STOP_NONFINITE:
-        S[L.S.status] = NONFINITE
-    elif stop == STOP_LAW:
-        S[L.S.status] = LAW_NONFINITE
-    else:
-        S[L.S.stopped] = stop
-
-
-# the stages inlined into the loop take and return scalars only: an array passed to an inlined function costs a
-# reference count per step (measured: 10 % of a run), so the loop itself writes S, H and the delay line
-@njit(**jitcache.JIT, inline="always")
-def _tally(i, N, y, th, mode, sumN, sumN2, peakN, last_slide, was_stuck, events, max_y, max_th):
-    """Fold step ``i`` into the running summary: force sums and peak, slide events, largest |slip| and |rotation|."""
-    sumN += N
-    sumN2 += N * N
-    if N > peakN:
-        peakN = N
-    if mode > INCIPIENT_ROTATIONAL:
-        if last_slide < i - 1 and was_stuck:
-            events += 1           # slid again after having stuck
-        last_slide = i
-    else:
-        was_stuck = True
-    if abs(y) > max_y:
-        max_y = abs(y)
-    if abs(th) > max_th:
-        max_th = abs(th)
-    return sumN, sumN2, peakN, last_slide, was_stuck, events, max_y, max_th
-
-
-@njit(**jitcache.JIT, inline="always")
-def _stop_code(w, om, x, N, y, th, F, Mo, max_slip, max_rot, law_bad):
-    """Whether the run ends at this step: :data:`STOP_LAW` (a custom law's non-finite output, ``law_bad``),
-    :data:`STOP_NONFINITE`, :data:`STOP_SLIP`, :data:`STOP_ROTATION` or 0."""
-    if law_bad:
-        return STOP_LAW
-    # all finite exactly when this sum is not NaN (x*0 is +-0 or NaN): one test, not eight (2.7 % of a run)
-    z = w * 0.0 + om * 0.0 + x * 0.0 + N * 0.0 + y * 0.0 + th * 0.0 + F * 0.0 + Mo * 0.0
-    if z != z:
-        return STOP_NONFINITE
-    if abs(y) > max_slip:
-        return STOP_SLIP
-    if abs(th) > max_rot:
-        return STOP_ROTATION
-    return NOT_STOPPED
-
-
-@njit(**jitcache.INNER)
-def _finish(S, rows, N, peakN, y, th, last_slide, mode, sumN, sumN2, mu_hat, w, om, F, Mo, c_hat):
-    """The summary's final values (the running ones are already in ``S``)."""
-    S[L.S.rows] = rows
-    S[L.S.final_N] = N
-    S[L.S.peak_N] = peakN
-    S[L.S.slip] = y
-    S[L.S.rotation] = th
-    S[L.S.last_slide_row] = last_slide
-    S[L.S.final_mode] = mode
-    S[L.S.mean_N] = sumN / rows
-    S[L.S.final_mu_hat] = mu_hat
-    S[L.S.final_w] = w
-    S[L.S.final_om] = om
-    S[L.S.mean_N2] = sumN2 / rows
-    S[L.S.final_F] = F
-    S[L.S.final_M_o] = Mo
-    S[L.S.final_c_hat] = c_hat
-
-
-@njit(**jitcache.INNER)
-def _log_call(CL, col, t, Nm, Fm, Mm, u):
-    """Write controller call ``col`` into the log (in the order of :class:`safegrasp.physics.layout.CL`)."""
-    CL[L.CL.t, col] = t
-    CL[L.CL.N_meas, col] = Nm
-    CL[L.CL.F_meas, col] = Fm
-    CL[L.CL.M_o_meas, col] = Mm
-    CL[L.CL.u, col] = u
-
-
-@njit(**jitcache.INNER)
-def _record_row(H, r, t, N, F, Mo, w, om, y, th, x, mu_hat, mode, Vt, command, Nm, Fm, Mm, u, c_hat, xd):
-    """Write history row ``r`` (in the order of :class:`safegrasp.physics.layout.H`); returns ``r + 1``."""
-    H[L.H.t, r] = t
-    H[L.H.N, r] = N
-    H[L.H.F, r] = F
-    H[L.H.M_o, r] = Mo
-    H[L.H.w, r] = w
-    H[L.H.om, r] = om
-    H[L.H.slip, r] = y
-    H[L.H.rotation, r] = th
-    H[L.H.x, r] = x
-    H[L.H.mu_hat, r] = mu_hat
-    H[L.H.mode, r] = mode
-    H[L.H.jaw_velocity, r] = Vt
-    H[L.H.command, r] = command
-    H[L.H.N_meas, r] = Nm
-    H[L.H.F_meas, r] = Fm
-    H[L.H.M_o_meas, r] = Mm
-    H[L.H.u, r] = u
-    H[L.H.c_hat, r] = c_hat
-    H[L.H.jaw_speed, r] = xd
-    return r + 1
+def check_variant(S) -> None:
+    """Raise :class:`~safegrasp.errors.SimulationError` if :func:`run` refused a scenario (``S``: its summary
+    vector, or a batch's ``(n, len(S))`` array) because a variant argument was ``None`` that it needs."""
+    bad = np.flatnonzero(np.asarray(S).reshape(-1, len(L.S))[:, L.S.status] == NO_VARIANT)
+    if bad.size:
+        raise SimulationError(f"kernel.run: scenario {bad[0]} needs code compiled out of this variant (its "
+                              "preview law, sensor noise/delay, setpoint gripper or custom law; see kernel.variant)")
 
 
 # numba caches per file; compiled callers embed code from other modules

@@ -260,6 +260,7 @@ def simulate(design: Design, normal_force: np.ndarray | tuple | None = None) -> 
     S = kernel.new_summary()
     kept = kernel.run(P, Q, seg[0], seg[1], seg[2], sched, True, H, CL, S, kernel.law_pointer(design),
                       *kernel.variant(P, Q))
+    kernel.check_variant(S)
     sim = design.sim
     summ = summary_from_vector(S, sim.dt, sim.max_slip, sim.max_rotation, design.object.max_normal_force)
     summ["open_loop"] = normal_force is not None

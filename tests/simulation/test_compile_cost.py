@@ -45,12 +45,12 @@ def test_every_compiled_only_function_refuses_a_python_call():
 def test_a_compiled_only_call_from_python_does_not_crash_a_fresh_process():
     # without the guard numba would jump to a missing entry point (a segmentation fault)
     code = ("from safegrasp.errors import SimulationError\n"
-            "from safegrasp.physics.contact import prox_step_call\n"
-            "try:\n    prox_step_call(0.0, 0.0, 1.0, 1.0, 1.0, 0.5, 0.02, 0.0, 1e-5, 1e-3)\n"
+            "from safegrasp.simulation.record import log_call\n"
+            "try:\n    log_call(None, 0, 0.0, 0.0, 0.0, 0.0, 0.0)\n"
             "except SimulationError as e:\n    print('refused', e)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert out.stdout.startswith("refused safegrasp.physics.contact.prox_step_call is compiled for compiled"), out
+    assert out.stdout.startswith("refused safegrasp.simulation.record.log_call is compiled for compiled"), out
 
 
 def test_public_kernels_keep_their_python_wrapper():
@@ -74,9 +74,13 @@ d = sg.load_design("paper_stationary", overrides={"sim.duration": 0.01})
 P, Q, _ = kernel.pack(d)
 assert kernel.variant(P, Q) == (None, None, None, None), kernel.variant(P, Q)
 r = sg.simulate(d)
+from safegrasp.physics import contact, controllers
 for f in (sensing.sensor_start, sensing.sensor_refill, sensing.noise_key, sensing.measure, drive.setpoint_target,
-          drive.setpoint_step, setpoint.setpoint_law):
+          drive.setpoint_step, setpoint.setpoint_law, setpoint.setpoint_reset, controllers.controller_reset):
     assert not f.overloads, f.py_func.__name__
+# the loop's stages are compiled once each (jitcache.STAGE), the contact step too, though run steps it twice
+for f in (contact.prox_step, drive.jaw_step, drive.stall, sensing.sensor_filter):
+    assert len(f.overloads) == 1, (f.py_func.__name__, list(f.overloads))
 print("ok", r.summary()["steps"])
 """
     with tempfile.TemporaryDirectory() as cache:
@@ -98,3 +102,28 @@ def test_a_run_that_stops_keeps_its_last_row_once(record_every):
     assert r.t[-1] < 0.05
     rows = np.rint(r.t / d.sim.dt).astype(int)
     assert np.all(rows[1:-1] % record_every == 0)       # the kept rows before it, on the grid
+
+
+def test_run_refuses_a_scenario_its_variant_lacks_and_the_callers_raise():
+    """A preview-law scenario given to the plain variant: nothing stepped, ``S[status] = NO_VARIANT``, and
+    ``check_variant`` (which simulate and simulate_batch call) raises one line."""
+    from safegrasp.physics import layout as L
+    from safegrasp.simulation import kernel
+    d = sg.load_design("gripper_1khz_preview")
+    P, Q, seg = kernel.pack(d)
+    assert kernel.variant(P, Q)[0] is True
+    n, every, rec = int(Q[L.Q.n_steps]), int(Q[L.Q.sample_every]), int(Q[L.Q.record_every])
+    H, CL, S = kernel.new_history(n, rec), kernel.new_controller_log(n, every, rec), kernel.new_summary()
+    rows = kernel.run(P, Q, *seg, kernel.NO_SCHEDULE, False, H, CL, S, 0, None, None, None, None)
+    assert rows == 0 and S[L.S.status] == kernel.NO_VARIANT and S[L.S.rows] == 0
+    with pytest.raises(SimulationError, match="scenario 0 needs code compiled out of this variant"):
+        kernel.check_variant(S)
+    kernel.check_variant(np.zeros((3, len(L.S))))       # all stepped: nothing to say
+
+
+def test_the_layouts_plain_int_entries_are_the_enums():
+    from safegrasp.physics import layout as L
+    for layout in (L.P, L.Q, L.S, L.H, L.CL, L.CS):
+        for entry in layout:
+            value = getattr(L, f"{layout.__name__}_{entry.name}")
+            assert type(value) is int and value == int(entry), (layout.__name__, entry.name)
