@@ -84,6 +84,54 @@ ratios after/before: 0.999 paper case, 0.978 ``gripper_1khz_preview``, 1.003
 ``gripper_1khz_setpoint``, 0.997 ``paper_moving``), every array of
 ``simulate`` and ``simulate_batch`` on every shipped design and variant equal
 bit for bit (603 arrays).
+
+Third step (main at d3ac2ac against 8c54180, ``--repeat 3``, one after the
+other, the machine idle, load ~1; the same warm run in both):
+
+=========================  ==========  ===============  ===============  ==================  =========
+design, source             load        cold wall / cpu  warm wall / cpu  cold - warm (wall)  (cpu)
+=========================  ==========  ===============  ===============  ==================  =========
+paper_stationary, before   1.00        13.8 s / 14.1 s  2.23 s / 2.49 s  11.5 s              11.5 s
+paper_stationary, after    1.08        11.7 s / 11.9 s  2.35 s / 2.62 s  9.3 s               9.2 s
+=========================  ==========  ===============  ===============  ==================  =========
+
+The goal (6 s) is still NOT met; the compile cost fell by a fifth in time, by
+a third in numba's Python work (cProfile's call count of the cold run less the
+warm one: 20.6 M to 13.9 M calls on the paper case, 46.0 M to 38.7 M on
+``gripper_1khz_preview``, whose preview law is most of its compile and did not
+change; its times were not taken, a clean-clone CI run was sharing the
+machine).  What changed:
+
+* the loop's stages (the contact step, the drive, the sensor's filter, the
+  tally and the stop test) are compiled once each and inlined by LLVM
+  (``jitcache.STAGE``, numba's ``forceinline``) instead of by numba
+  (``inline="always"``), which typed and lowered them again inside ``run``:
+  the contact step is now compiled once, not twice (no ``prox_step_call``),
+  and ``run`` alone fell from 11.2 M to 5.8 M calls to compile;
+* no exception raised from compiled code: a scenario its variant cannot step
+  gets ``S[status] = NO_VARIANT`` and the callers raise
+  (``kernel.check_variant``);
+* the setpoint gripper's controller reset is pruned from the plain variant
+  (``speed_reset``), and ``min``/``max`` in the cubic's roots are written
+  out (numba compiles each builtin as a function of its own);
+* the kernel indexes its vectors with plain ints (``L.P_mu``, the same
+  entries as ``L.P.mu``): numba types an IntEnum member through its
+  conversion rules at every use (9 % of ``run``'s compile);
+* one assignment a line in ``run``'s setup: a tuple assignment of n names is
+  about 3n IR statements, one a line n.
+
+Measured and rejected on the way: numba-inlining the small helpers that are
+called once (``_finish``, the variant test, the reset: more Python work than
+compiling them apart), and numba-inlining helpers called at several sites
+(the cubic's Newton polish, the drive's lag and ramp: each copy is typed
+again).  Warm speed unchanged (kernel-only paired ratios after/before:
+1.000 ``paper_moving``, 0.991 the paper case, 1.002 ``gripper_1khz_preview``,
+1.019 ``gripper_1khz_setpoint``; an early ``return`` in ``run`` for the
+refused scenario had cost 2-3 % and was replaced).  What is left: ``run``
+itself (~40 % of the compile; numba's SSA reconstruction and lowering of its
+2 045 typed IR statements, 3 850 before the second step), ~30 small callees at 0.05-0.3 s each (most of it
+numba's per-function lowering and LLVM code generation), and LLVM on the
+linked kernel (~20 %).
 """
 from __future__ import annotations
 
