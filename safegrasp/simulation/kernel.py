@@ -182,6 +182,8 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
     :class:`~safegrasp.errors.SimulationError`).  Returns the number of rows stepped
     (with ``record``: the number of rows kept, in ``H[:, 1:]``).
     """
+    # one assignment a line: numba builds, iterates and unpacks a tuple assignment (~3 IR statements a name), and
+    # plain-int indices (L.P_m for L.P.m, see the layout) are what the compile of the setup costs least (issue 22)
     m = P[L.P_m]
     I = P[L.P_I]
     c = P[L.P_c]
@@ -335,7 +337,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
     if record:   # column 0: the state at t = 0, as the first controller call saw it
         seen = 0.0 if u0_called else 1.0     # a grasp that closed at its first setpoint: that call saw first touch
         r_out = record_row(H, zero, 0.0, N, Ff, Mf, 0.0, 0.0, 0.0, 0.0, x, mu_used, zero + STICK, V_prev, 0.0,
-                            seen * Nm, seen * Fm, seen * Mm, u, cs[L.CS_c_hat], xd)
+                           seen * Nm, seen * Fm, seen * Mm, u, cs[L.CS_c_hat], xd)
     for i in range(1, n + 1):
         t = i * h
         u_used = u
@@ -414,7 +416,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
         if record and (to_record == 0 or i == n):
             to_record = rec
             r_out = record_row(H, r_out, t, N, F, Mo, w, om, y, th, x, mu_used, mode, Vt, u_used, Nm, Fm, Mm, u,
-                                cs[L.CS_c_hat], xd)
+                               cs[L.CS_c_hat], xd)
         S[L.MODE_COUNTS + mode] += 1.0
         sumN, sumN2, peakN, last_slide, was_stuck, events, max_y, max_th = tally(
             i, N, y, th, mode, sumN, sumN2, peakN, last_slide, was_stuck, events, max_y, max_th)
@@ -424,7 +426,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
             # the last row stepped is always kept (its own call: one more test above costs 4 % of a run)
             if record and to_record != rec and i != n:
                 r_out = record_row(H, r_out, t, N, F, Mo, w, om, y, th, x, mu_used, mode, Vt, u_used, Nm, Fm,
-                                    Mm, u, cs[L.CS_c_hat], xd)
+                                   Mm, u, cs[L.CS_c_hat], xd)
             break
     S[L.S_slip_events], S[L.S_max_abs_slip], S[L.S_max_abs_rotation] = events, max_y, max_th
     finish(S, rows, N, peakN, y, th, last_slide, mode, sumN, sumN2, mu_used, w, om, F, Mo, cs[L.CS_c_hat])
