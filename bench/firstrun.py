@@ -97,10 +97,11 @@ paper_stationary, after    1.08        11.7 s / 11.9 s  2.35 s / 2.62 s  9.3 s  
 
 The goal (6 s) is still NOT met; the compile cost fell by a fifth in time, by
 a third in numba's Python work (cProfile's call count of the cold run less the
-warm one: 20.6 M to 13.9 M calls on the paper case, 46.0 M to 38.7 M on
-``gripper_1khz_preview``, whose preview law is most of its compile and did not
-change; its times were not taken, a clean-clone CI run was sharing the
-machine).  What changed:
+warm one: 20.6 M to 13.9 M calls on the paper case, 46.0 M to 37.0 M on
+``gripper_1khz_preview``, whose preview law is most of its compile; timed
+``--repeat 2`` back to back, idle: its cold - warm 28.8 s before, 27.5 s after
+the kernel's part of this step, before the preview law's plain-int indices).
+What changed:
 
 * the loop's stages (the contact step, the drive, the sensor's filter, the
   tally and the stop test) are compiled once each and inlined by LLVM
@@ -114,9 +115,10 @@ machine).  What changed:
 * the setpoint gripper's controller reset is pruned from the plain variant
   (``speed_reset``), and ``min``/``max`` in the cubic's roots are written
   out (numba compiles each builtin as a function of its own);
-* the kernel indexes its vectors with plain ints (``L.P_mu``, the same
-  entries as ``L.P.mu``): numba types an IntEnum member through its
-  conversion rules at every use (9 % of ``run``'s compile);
+* the kernel and the controllers index their vectors with plain ints
+  (``L.P_mu``, the same entries as ``L.P.mu``): numba types an IntEnum member
+  through its conversion rules at every use (9 % of ``run``'s compile, 4 % of
+  the preview design's);
 * one assignment a line in ``run``'s setup: a tuple assignment of n names is
   about 3n IR statements, one a line n.
 

@@ -85,7 +85,7 @@ STATE_FIELDS = L.names(L.CS)
 def controller_reset(cs, P, Q):
     """Set the state ``cs`` of the controller packed in ``P, Q`` to its value before the first call."""
     speed_reset(cs, P, Q)
-    if Q[L.Q.interface] == SETPOINT:
+    if Q[L.Q_interface] == SETPOINT:
         setpoint_reset(cs, P, Q)
 
 
@@ -95,9 +95,9 @@ def speed_reset(cs, P, Q):
     """:func:`controller_reset` of a speed-driven gripper's controller (every entry of ``cs`` set)."""
     for i in range(cs.size):
         cs[i] = 0.0
-    if Q[L.Q.estimator] == KNOWN:
-        cs[L.CS.mu_hat] = P[L.P.mu]
-    cs[L.CS.c_req], cs[L.CS.m_req] = P[L.P.c_worst], P[L.P.m_hi]
+    if Q[L.Q_estimator] == KNOWN:
+        cs[L.CS_mu_hat] = P[L.P_mu]
+    cs[L.CS_c_req], cs[L.CS_m_req] = P[L.P_c_worst], P[L.P_m_hi]
 
 
 @njit(**jitcache.JIT)
@@ -112,22 +112,22 @@ def controller_step(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas):
     setpoint gripper the preview law gives the setpoint instead (N;
     :func:`safegrasp.physics.setpoint.setpoint_law`), which reads no measurement.
     """
-    kind, est = Q[L.Q.controller], Q[L.Q.estimator]
-    if Q[L.Q.interface] == SETPOINT and kind == PREVIEW:    # a setpoint schedule, open loop in force
+    kind, est = Q[L.Q_controller], Q[L.Q_estimator]
+    if Q[L.Q_interface] == SETPOINT and kind == PREVIEW:    # a setpoint schedule, open loop in force
         u = setpoint_law(cs, P, Q, seg_t, seg_v, seg_a, t)
-        cs[L.CS.u] = u
+        cs[L.CS_u] = u
         return u
     if kind != PREVIEW:
-        u, mu_hat = feedback_step(kind, est, cs[L.CS.mu_hat], N_meas, F_meas, M_meas, P[L.P.b], P[L.P.mu],
-                                  P[L.P.contact], P[L.P.sigma_F], P[L.P.sigma_M], P[L.P.k_mu], P[L.P.k_N], P[L.P.v],
-                                  P[L.P.max_speed])
+        u, mu_hat = feedback_step(kind, est, cs[L.CS_mu_hat], N_meas, F_meas, M_meas, P[L.P_b], P[L.P_mu],
+                                  P[L.P_contact], P[L.P_sigma_F], P[L.P_sigma_M], P[L.P_k_mu], P[L.P_k_N], P[L.P_v],
+                                  P[L.P_max_speed])
     else:
-        mu_hat = update_estimate_kernel(est, cs[L.CS.mu_hat], F_meas, M_meas, N_meas, P[L.P.b], P[L.P.mu],
-                                        P[L.P.contact], P[L.P.sigma_F], P[L.P.sigma_M])
-        u = _limit(_preview(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas, mu_hat), P[L.P.max_speed])
+        mu_hat = update_estimate_kernel(est, cs[L.CS_mu_hat], F_meas, M_meas, N_meas, P[L.P_b], P[L.P_mu],
+                                        P[L.P_contact], P[L.P_sigma_F], P[L.P_sigma_M])
+        u = _limit(_preview(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas, mu_hat), P[L.P_max_speed])
         drive_model(cs, P, u)
-    cs[L.CS.u] = u
-    cs[L.CS.mu_hat] = mu_hat
+    cs[L.CS_u] = u
+    cs[L.CS_mu_hat] = mu_hat
     return u
 
 
@@ -156,51 +156,51 @@ def feedback_step(kind, est, mu_hat, N_meas, F_meas, M_meas, b, mu, contact, sig
 @njit(**jitcache.JIT)
 def _envelope_at(t, cs, P, seg_t, seg_v, seg_a, mu_req):
     """The envelope at ``t`` for the object the law plans for now (``cs``: ``m_req``, ``c_req``)."""
-    return envelope(t, P[L.P.horizon], seg_t, seg_v, seg_a, P[L.P.k_mu], cs[L.CS.m_req], cs[L.CS.c_req], mu_req,
-                    P[L.P.b], P[L.P.g], P[L.P.slip_target], P[L.P.rate_limit], P[L.P.lead])
+    return envelope(t, P[L.P_horizon], seg_t, seg_v, seg_a, P[L.P_k_mu], cs[L.CS_m_req], cs[L.CS_c_req], mu_req,
+                    P[L.P_b], P[L.P_g], P[L.P_slip_target], P[L.P_rate_limit], P[L.P_lead])
 
 
 @njit(**jitcache.JIT)
 def _preview(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas, mu_hat):
     """The preview law's command (before the speed limit); updates its estimates and its reflex in ``cs``."""
-    b, g, T = P[L.P.b], P[L.P.g], P[L.P.period]
+    b, g, T = P[L.P_b], P[L.P_g], P[L.P_period]
     # the sample was taken sensor.delay ago, at the acceleration planned then
-    ts = t - P[L.P.delay]
+    ts = t - P[L.P_delay]
     a_s = acceleration_at(ts, seg_t, seg_a)
-    code = steady_code(ts, seg_t, seg_v, seg_a, T, P[L.P.settle], P[L.P.slip_target])
+    code = steady_code(ts, seg_t, seg_v, seg_a, T, P[L.P_settle], P[L.P_slip_target])
     slip, changed, at_limit, steady, ended = detect(cs, P, N_meas, F_meas, M_meas, a_s, mu_hat, code)
-    probing = P[L.P.probe] > 0.0 and (cs[L.CS.probe_target] > 0.0 or (
-        cs[L.CS.probe_end] > 0.0 and t - cs[L.CS.probe_end] <= T_PROBE_SLIDE))
-    known = Q[L.Q.estimator] == KNOWN
+    probing = P[L.P_probe] > 0.0 and (cs[L.CS_probe_target] > 0.0 or (
+        cs[L.CS_probe_end] > 0.0 and t - cs[L.CS_probe_end] <= T_PROBE_SLIDE))
+    known = Q[L.Q_estimator] == KNOWN
     mu_req = friction_to_plan(cs, P, known, mu_hat, slip, probing)
-    n_before = cs[L.CS.n_mass]
+    n_before = cs[L.CS_n_mass]
     # a sample is taken for stick if the test is sound (its friction proven) or the load did not change
-    update_estimates(cs, N_meas, F_meas, M_meas, a_s, b, g, mu_req, P[L.P.sigma_F], P[L.P.sigma_M],
-                     Q[L.Q.com] == 1, P[L.P.m_hi], P[L.P.c_worst], known or mu_req <= mu_hat or not changed)
-    confirmed = cs[L.CS.n_mass] > n_before
+    update_estimates(cs, N_meas, F_meas, M_meas, a_s, b, g, mu_req, P[L.P_sigma_F], P[L.P_sigma_M],
+                     Q[L.Q_com] == 1, P[L.P_m_hi], P[L.P_c_worst], known or mu_req <= mu_hat or not changed)
+    confirmed = cs[L.CS_n_mass] > n_before
     if confirmed and changed:          # surely stuck: its load is the detector's new reference
-        cs[L.CS.ref_F], cs[L.CS.ref_var] = abs(F_meas), 1.0
+        cs[L.CS_ref_F], cs[L.CS_ref_var] = abs(F_meas), 1.0
     mass_evidence(cs, P, N_meas, F_meas, a_s, changed, steady)
     N_now, committed = predicted(cs, P, N_meas)
-    opened = (slip and not probing) or (cs[L.CS.episode] == 0.0 and not confirmed and at_limit and ended)
+    opened = (slip and not probing) or (cs[L.CS_episode] == 0.0 and not confirmed and at_limit and ended)
     episode(cs, P, t, F_meas, a_s, mu_hat, opened, confirmed, at_limit, steady, N_now,
-            holding_factor(cs[L.CS.c_req], b))
+            holding_factor(cs[L.CS_c_req], b))
     E0 = _envelope_at(t, cs, P, seg_t, seg_v, seg_a, mu_req)
     E1 = _envelope_at(t + T, cs, P, seg_t, seg_v, seg_a, mu_req)
-    if P[L.P.probe] > 0.0 and cs[L.CS.probe_done] == 0.0 and cs[L.CS.n_mass] >= 20.0 and cs[L.CS.episode] == 0.0:
+    if P[L.P_probe] > 0.0 and cs[L.CS_probe_done] == 0.0 and cs[L.CS_n_mass] >= 20.0 and cs[L.CS_episode] == 0.0:
         E0, E1 = _probe(cs, P, seg_t, seg_v, seg_a, t, N_meas, F_meas, a_s, mu_req, E0, E1)
     else:
-        cs[L.CS.probe_target] = 0.0
-    E0 = max(E0, cs[L.CS.floor])
-    E1 = max(E1, cs[L.CS.floor])
-    cap = P[L.P.cap] - 3.0 * P[L.P.sigma_F]
-    if E0 > cap and E0 > cs[L.CS.needed]:
-        cs[L.CS.needed] = E0
+        cs[L.CS_probe_target] = 0.0
+    E0 = max(E0, cs[L.CS_floor])
+    E1 = max(E1, cs[L.CS_floor])
+    cap = P[L.P_cap] - 3.0 * P[L.P_sigma_F]
+    if E0 > cap and E0 > cs[L.CS_needed]:
+        cs[L.CS_needed] = E0
     E0 = min(E0, cap)
     E1 = min(E1, cap)
-    cs[L.CS.mu_req] = mu_req
-    cs[L.CS.E] = E0
-    u = P[L.P.v] + (E1 - E0) / (P[L.P.k] * T) + P[L.P.k_N] * (E0 - N_meas)
+    cs[L.CS_mu_req] = mu_req
+    cs[L.CS_E] = E0
+    u = P[L.P_v] + (E1 - E0) / (P[L.P_k] * T) + P[L.P_k_N] * (E0 - N_meas)
     return reflex_command(cs, P, u, N_now, committed, cap)
 
 
@@ -217,24 +217,24 @@ def _probe(cs, P, seg_t, seg_v, seg_a, t, N_meas, F_meas, a_s, mu_req, E0, E1):
     need, and it pauses whenever the force could not climb back in time for
     a coming requirement.
     """
-    g, R, lead, step = P[L.P.g], P[L.P.rate_limit], P[L.P.lead], P[L.P.probe] * P[L.P.period]
-    load = 0.5 * (cs[L.CS.sum_m] / cs[L.CS.n_mass]) * (g + a_s)
-    if abs(F_meas) < load - 4.0 * P[L.P.sigma_F] - 1e-3 * load:
-        cs[L.CS.probe_done] = 1.0
-        cs[L.CS.probe_end] = t
+    g, R, lead, step = P[L.P_g], P[L.P_rate_limit], P[L.P_lead], P[L.P_probe] * P[L.P_period]
+    load = 0.5 * (cs[L.CS_sum_m] / cs[L.CS_n_mass]) * (g + a_s)
+    if abs(F_meas) < load - 4.0 * P[L.P_sigma_F] - 1e-3 * load:
+        cs[L.CS_probe_done] = 1.0
+        cs[L.CS_probe_end] = t
         return E0, E1
-    floor = 0.5 * cs[L.CS.m_req] * (g + a_s) / P[L.P.mu_hi] * holding_factor(cs[L.CS.c_req], P[L.P.b])
+    floor = 0.5 * cs[L.CS_m_req] * (g + a_s) / P[L.P_mu_hi] * holding_factor(cs[L.CS_c_req], P[L.P_b])
     back = (E0 - floor) / R + 2.0 * lead if R < math.inf else 2.0 * lead
     later = _envelope_at(t + back, cs, P, seg_t, seg_v, seg_a, mu_req)
     if later > E0 * (1.0 + 1e-9) or E1 > E0 * (1.0 + 1e-9):   # something harder is coming: hold, probe later
-        cs[L.CS.probe_target] = 0.0
+        cs[L.CS_probe_target] = 0.0
         return E0, E1
-    start = cs[L.CS.probe_target] if cs[L.CS.probe_target] > 0.0 else min(N_meas, E0)
+    start = cs[L.CS_probe_target] if cs[L.CS_probe_target] > 0.0 else min(N_meas, E0)
     target = max(floor, start - step)
-    cs[L.CS.probe_target] = target
+    cs[L.CS_probe_target] = target
     if target <= floor:
-        cs[L.CS.probe_done] = 1.0
-        cs[L.CS.probe_end] = t
+        cs[L.CS_probe_done] = 1.0
+        cs[L.CS_probe_end] = t
     return target, max(floor, target - step)
 
 

@@ -223,7 +223,7 @@ class CS(IntEnum):
 
 
 # Every entry also as a plain int, ``P_mu`` for ``P.mu`` (and ``Q_...``, ``S_...``, ``H_...``, ``CL_...``,
-# ``CS_...``), for the simulator's compiled code.  The machine code is the same as with the enum's member,
+# ``CS_...``), for the compiled code (the simulator, the controllers).  The machine code is the same as with the enum's member,
 # the compile is not: numba types each use of an IntEnum member through its conversion rules, and
 # ``kernel.run`` indexes these vectors ~150 times (measured: ~9 % of its first compile, issue 22), while a
 # module's int is a constant to numba.

@@ -120,27 +120,27 @@ def update_estimates(cs, N, F, Mo, a, b, g, mu_req, sigma_F, sigma_M, use_moment
         nr = n_req_kernel(F, Mo, mu_req, b)
         delta = 0.02 + 3.0 * (sigma_F + 2.0 * sigma_M / b) / aF
         if N >= (1.0 + delta) * nr and g + a > 0.0:
-            cs[L.CS.n_mass] += 1.0
-            cs[L.CS.sum_m] += 2.0 * aF / (g + a)
+            cs[L.CS_n_mass] += 1.0
+            cs[L.CS_sum_m] += 2.0 * aF / (g + a)
             if use_moment:
-                cs[L.CS.sum_F2] += F * F
-                cs[L.CS.sum_MF] += Mo * F
-    if cs[L.CS.n_mass] > 0.0:
-        m_hat = cs[L.CS.sum_m] / cs[L.CS.n_mass]
-        s_m = 2.0 * sigma_F / (g + a if g + a > 0.0 else g) / math.sqrt(cs[L.CS.n_mass])
+                cs[L.CS_sum_F2] += F * F
+                cs[L.CS_sum_MF] += Mo * F
+    if cs[L.CS_n_mass] > 0.0:
+        m_hat = cs[L.CS_sum_m] / cs[L.CS_n_mass]
+        s_m = 2.0 * sigma_F / (g + a if g + a > 0.0 else g) / math.sqrt(cs[L.CS_n_mass])
         # narrowed within the set; a measured mass outside it is believed over the set
         m_up = m_hat + 3.0 * s_m + 1e-9 * m_hat
-        cs[L.CS.m_req] = min(m_hi, m_up) if m_hat <= m_hi else m_up
+        cs[L.CS_m_req] = min(m_hi, m_up) if m_hat <= m_hi else m_up
     else:
-        cs[L.CS.m_req] = m_hi
-    if use_moment and cs[L.CS.sum_F2] > 0.0:
-        c_hat = cs[L.CS.sum_MF] / cs[L.CS.sum_F2]
-        s_c = math.sqrt((sigma_M * sigma_M + c_hat * c_hat * sigma_F * sigma_F) / cs[L.CS.sum_F2])
-        cs[L.CS.c_hat] = c_hat
+        cs[L.CS_m_req] = m_hi
+    if use_moment and cs[L.CS_sum_F2] > 0.0:
+        c_hat = cs[L.CS_sum_MF] / cs[L.CS_sum_F2]
+        s_c = math.sqrt((sigma_M * sigma_M + c_hat * c_hat * sigma_F * sigma_F) / cs[L.CS_sum_F2])
+        cs[L.CS_c_hat] = c_hat
         c_up = abs(c_hat) + 3.0 * s_c + 1e-6
-        cs[L.CS.c_req] = min(c_worst, c_up) if abs(c_hat) <= c_worst else c_up
+        cs[L.CS_c_req] = min(c_worst, c_up) if abs(c_hat) <= c_worst else c_up
     else:
-        cs[L.CS.c_req] = c_worst
+        cs[L.CS_c_req] = c_worst
 
 
 # numba caches per file; compiled callers embed code from other modules

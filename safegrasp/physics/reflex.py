@@ -120,29 +120,29 @@ def detect(cs, P, N, F, Mo, a_s, mu_hat, code):
     the limit set of ``mu_hat``; ``steady``: the planned motion is steady and
     the sample shows contact; ``ended``: a planned slip ended at this sample.
     """
-    b, sF, sM = P[L.P.b], P[L.P.sigma_F], P[L.P.sigma_M]
-    touch = N > P[L.P.contact]
+    b, sF, sM = P[L.P_b], P[L.P_sigma_F], P[L.P_sigma_M]
+    touch = N > P[L.P_contact]
     rho = mu_from_wrench_kernel(F, Mo, N, b)
     q = 4.0 * sM / b
     s_r = math.sqrt(sF * sF * (1.0 + rho * rho) + q * q) / N
     at_limit = touch and rho >= mu_hat * (1.0 - 1e-6) - 3.0 * s_r
-    ended = cs[L.CS.plan] == PLANNED_SLIP and code == STEADY
-    cs[L.CS.plan] = code
-    if not (touch and code == STEADY and P[L.P.g] + a_s > 0.0):
-        cs[L.CS.ref_n] = 0.0
+    ended = cs[L.CS_plan] == PLANNED_SLIP and code == STEADY
+    cs[L.CS_plan] = code
+    if not (touch and code == STEADY and P[L.P_g] + a_s > 0.0):
+        cs[L.CS_ref_n] = 0.0
         return False, False, at_limit, False, ended
     load = abs(F)
-    if cs[L.CS.ref_n] == 0.0:            # a new reference: from this sample on
-        cs[L.CS.ref_F] = load
-        cs[L.CS.ref_var] = 1.0
-        cs[L.CS.ref_n] = 1.0
+    if cs[L.CS_ref_n] == 0.0:            # a new reference: from this sample on
+        cs[L.CS_ref_F] = load
+        cs[L.CS_ref_var] = 1.0
+        cs[L.CS_ref_n] = 1.0
         return False, False, at_limit, True, ended
-    ref = cs[L.CS.ref_F]
-    changed = abs(load - ref) > Z_DETECT * sF * math.sqrt(1.0 + cs[L.CS.ref_var]) + REL_FLOOR * ref
-    beta = max(min(1.0, P[L.P.period] / TAU_REF), 1.0 / (cs[L.CS.ref_n] + 1.0))
-    cs[L.CS.ref_F] = ref + beta * (load - ref)
-    cs[L.CS.ref_var] = (1.0 - beta) * (1.0 - beta) * cs[L.CS.ref_var] + beta * beta
-    cs[L.CS.ref_n] += 1.0
+    ref = cs[L.CS_ref_F]
+    changed = abs(load - ref) > Z_DETECT * sF * math.sqrt(1.0 + cs[L.CS_ref_var]) + REL_FLOOR * ref
+    beta = max(min(1.0, P[L.P_period] / TAU_REF), 1.0 / (cs[L.CS_ref_n] + 1.0))
+    cs[L.CS_ref_F] = ref + beta * (load - ref)
+    cs[L.CS_ref_var] = (1.0 - beta) * (1.0 - beta) * cs[L.CS_ref_var] + beta * beta
+    cs[L.CS_ref_n] += 1.0
     return changed and at_limit, changed, at_limit, True, ended
 
 
@@ -153,72 +153,72 @@ def friction_to_plan(cs, P, known, mu_hat, slip, probing):
     ``known``: the estimator is ``known`` (``mu_hat = mu``).  A slip ends the
     friction probe (``probing``: it was the probe's own slide).
     """
-    before = mu_hat if (known or cs[L.CS.slip_seen] > 0.0) else max(P[L.P.mu_lo], mu_hat)
+    before = mu_hat if (known or cs[L.CS_slip_seen] > 0.0) else max(P[L.P_mu_lo], mu_hat)
     if slip:        # the slip measured the friction: nothing is left for the probe to find
-        cs[L.CS.slip_seen] = 1.0
-        cs[L.CS.probe_done] = 1.0
-    mu_req = mu_hat if (known or cs[L.CS.slip_seen] > 0.0) else max(P[L.P.mu_lo], mu_hat)
+        cs[L.CS_slip_seen] = 1.0
+        cs[L.CS_probe_done] = 1.0
+    mu_req = mu_hat if (known or cs[L.CS_slip_seen] > 0.0) else max(P[L.P_mu_lo], mu_hat)
     if slip and not probing and mu_req < before:
         # the stick test took samples with a friction above the one this slip measured: they may have slid
-        cs[L.CS.sum_F2] = 0.0
-        cs[L.CS.sum_MF] = 0.0
-        cs[L.CS.n_mass] = 0.0
-        cs[L.CS.sum_m] = 0.0
+        cs[L.CS_sum_F2] = 0.0
+        cs[L.CS_sum_MF] = 0.0
+        cs[L.CS_n_mass] = 0.0
+        cs[L.CS_sum_m] = 0.0
     return mu_req
 
 
 @njit(**jitcache.JIT)
 def mass_evidence(cs, P, N, F, a_s, changed, steady):
     """Outside a slip episode, the mass the steady load proves; a proven mass above the set's raises ``m_req``."""
-    g = P[L.P.g]
-    if cs[L.CS.episode] == 0.0 and steady and not changed and cs[L.CS.ref_n] > 1.0:
-        s_m = 2.0 * P[L.P.sigma_F] / (g + a_s)
-        cs[L.CS.m_lb] = max(cs[L.CS.m_lb], 2.0 * abs(F) / (g + a_s) - 3.0 * s_m)
-    if cs[L.CS.m_lb] > P[L.P.m_hi] and cs[L.CS.m_lb] > cs[L.CS.m_req]:
-        cs[L.CS.m_req] = cs[L.CS.m_lb]
+    g = P[L.P_g]
+    if cs[L.CS_episode] == 0.0 and steady and not changed and cs[L.CS_ref_n] > 1.0:
+        s_m = 2.0 * P[L.P_sigma_F] / (g + a_s)
+        cs[L.CS_m_lb] = max(cs[L.CS_m_lb], 2.0 * abs(F) / (g + a_s) - 3.0 * s_m)
+    if cs[L.CS_m_lb] > P[L.P_m_hi] and cs[L.CS_m_lb] > cs[L.CS_m_req]:
+        cs[L.CS_m_req] = cs[L.CS_m_lb]
 
 
 @njit(**jitcache.JIT)
 def ratchet_period(P):
     """How long the floor waits before a raise (s): twice the loop's lead and delay, and five periods."""
-    return 2.0 * (P[L.P.lead] + P[L.P.delay]) + 5.0 * P[L.P.period]
+    return 2.0 * (P[L.P_lead] + P[L.P_delay]) + 5.0 * P[L.P_period]
 
 
 @njit(**jitcache.JIT)
 def episode(cs, P, t, F, a_s, mu_hat, opened, confirmed, at_limit, steady, N_now, f_req):
     """Open, raise or close the slip episode and its floor (module docstring); ``f_req = f(c_req)``."""
-    g = P[L.P.g]
-    if cs[L.CS.seg_a] != a_s or t == 0.0:     # a new planned segment: the last one's floor is over
-        cs[L.CS.seg_a] = a_s
-        cs[L.CS.floor] = 0.0
+    g = P[L.P_g]
+    if cs[L.CS_seg_a] != a_s or t == 0.0:     # a new planned segment: the last one's floor is over
+        cs[L.CS_seg_a] = a_s
+        cs[L.CS_floor] = 0.0
     if opened and mu_hat > 0.0:
-        need = P[L.P.k_mu] * 0.5 * max(cs[L.CS.m_req], cs[L.CS.m_lb]) * (g + a_s) / mu_hat * f_req
-        if cs[L.CS.episode] == 0.0:
-            cs[L.CS.episode] = 1.0
-            cs[L.CS.t_raise] = t
-            cs[L.CS.n_confirm] = 0.0
-            if cs[L.CS.episodes] == 0.0:
-                cs[L.CS.first_episode] = t
-            cs[L.CS.episodes] += 1.0
-        cs[L.CS.floor] = max(cs[L.CS.floor], need)
-    if cs[L.CS.episode] == 0.0:
+        need = P[L.P_k_mu] * 0.5 * max(cs[L.CS_m_req], cs[L.CS_m_lb]) * (g + a_s) / mu_hat * f_req
+        if cs[L.CS_episode] == 0.0:
+            cs[L.CS_episode] = 1.0
+            cs[L.CS_t_raise] = t
+            cs[L.CS_n_confirm] = 0.0
+            if cs[L.CS_episodes] == 0.0:
+                cs[L.CS_first_episode] = t
+            cs[L.CS_episodes] += 1.0
+        cs[L.CS_floor] = max(cs[L.CS_floor], need)
+    if cs[L.CS_episode] == 0.0:
         return
     if confirmed:
-        cs[L.CS.n_confirm] += 1.0
-        if cs[L.CS.n_confirm] >= N_CONFIRM and cs[L.CS.n_confirm] * P[L.P.period] >= T_CONFIRM:
-            cs[L.CS.episode] = 0.0
-            cs[L.CS.floor] = 0.0
+        cs[L.CS_n_confirm] += 1.0
+        if cs[L.CS_n_confirm] >= N_CONFIRM and cs[L.CS_n_confirm] * P[L.P_period] >= T_CONFIRM:
+            cs[L.CS_episode] = 0.0
+            cs[L.CS_floor] = 0.0
         return
     wait = ratchet_period(P)
-    n = cs[L.CS.n_mass]
-    falling = n == 0.0 or abs(F) < 0.5 * (cs[L.CS.sum_m] / n) * (g + a_s) + 3.0 * P[L.P.sigma_F]
-    due = (falling and t - cs[L.CS.t_raise] > wait) or t - cs[L.CS.t_raise] > 0.01 + 10.0 * wait
-    fl = cs[L.CS.floor]
+    n = cs[L.CS_n_mass]
+    falling = n == 0.0 or abs(F) < 0.5 * (cs[L.CS_sum_m] / n) * (g + a_s) + 3.0 * P[L.P_sigma_F]
+    due = (falling and t - cs[L.CS_t_raise] > wait) or t - cs[L.CS_t_raise] > 0.01 + 10.0 * wait
+    fl = cs[L.CS_floor]
     if at_limit and steady and due and N_now >= 0.99 * fl and N_now <= 1.05 * fl:
         aF = abs(F)
-        delta = 0.02 + 3.0 * (P[L.P.sigma_F] + 2.0 * P[L.P.sigma_M] / P[L.P.b]) / aF if aF > 0.0 else 0.02
-        cs[L.CS.floor] = fl * (1.0 + delta + STEP)
-        cs[L.CS.t_raise] = t
+        delta = 0.02 + 3.0 * (P[L.P_sigma_F] + 2.0 * P[L.P_sigma_M] / P[L.P_b]) / aF if aF > 0.0 else 0.02
+        cs[L.CS_floor] = fl * (1.0 + delta + STEP)
+        cs[L.CS_t_raise] = t
 
 
 @njit(**jitcache.JIT)
@@ -242,36 +242,36 @@ def predicted(cs, P, N_meas):
     the jaws' speed still adds if stopped (N)."""
     unseen = 0.0
     for i in range(L.RING):
-        unseen += cs[L.CS.ring + i]
-    k = P[L.P.k]
-    return N_meas + k * unseen, k * stop_distance(cs[L.CS.jaw_speed], P[L.P.tau], P[L.P.max_accel])
+        unseen += cs[L.CS_ring + i]
+    k = P[L.P_k]
+    return N_meas + k * unseen, k * stop_distance(cs[L.CS_jaw_speed], P[L.P_tau], P[L.P_max_accel])
 
 
 @njit(**jitcache.JIT)
 def reflex_command(cs, P, u, N_now, committed, cap):
     """The command after the reflex (at once toward the floor) and the cap (never past it)."""
-    kT = P[L.P.k] * P[L.P.period]
-    if cs[L.CS.floor] > 0.0:
-        u = max(u, (min(cs[L.CS.floor], cap) - N_now - committed) / kT)
+    kT = P[L.P_k] * P[L.P_period]
+    if cs[L.CS_floor] > 0.0:
+        u = max(u, (min(cs[L.CS_floor], cap) - N_now - committed) / kT)
     return min(u, (cap - N_now - committed) / kT)
 
 
 @njit(**jitcache.JIT)
 def delay_periods(P):
     """The sensor delay in whole controller periods (at most :data:`safegrasp.physics.layout.RING`)."""
-    return min(L.RING, int(math.ceil(P[L.P.delay] / P[L.P.period] - 1e-9)))
+    return min(L.RING, int(math.ceil(P[L.P_delay] / P[L.P_period] - 1e-9)))
 
 
 @njit(**jitcache.JIT)
 def drive_model(cs, P, u):
     """Advance the law's model of its drive by one period under the command ``u`` (m/s) it has just given."""
-    tau, T = P[L.P.tau], P[L.P.period]
+    tau, T = P[L.P_tau], P[L.P_period]
     lag = math.exp(-T / tau) if tau > 0.0 else 0.0
-    dx, cs[L.CS.jaw_speed] = jaw_step(0.0, cs[L.CS.jaw_speed], u, T, tau, lag, P[L.P.max_accel])
+    dx, cs[L.CS_jaw_speed] = jaw_step(0.0, cs[L.CS_jaw_speed], u, T, tau, lag, P[L.P_max_accel])
     d = delay_periods(P)
     for i in range(L.RING - 1, 0, -1):
-        cs[L.CS.ring + i] = cs[L.CS.ring + i - 1] if i < d else 0.0
-    cs[L.CS.ring] = dx if d > 0 else 0.0
+        cs[L.CS_ring + i] = cs[L.CS_ring + i - 1] if i < d else 0.0
+    cs[L.CS_ring] = dx if d > 0 else 0.0
 
 
 # numba caches per file; compiled callers embed code from other modules

@@ -187,10 +187,10 @@ def setpoint_reset(cs, P, Q):
     ``-1`` for a grasp that closes at its first setpoint (no initial force);
     else the initial force, floored and capped as the gripper holds it.
     """
-    if Q[L.Q.closes] == 1:
-        cs[L.CS.N_plan] = -1.0
+    if Q[L.Q_closes] == 1:
+        cs[L.CS_N_plan] = -1.0
     else:
-        cs[L.CS.N_plan] = min(max(P[L.P.N0], P[L.P.floor]), P[L.P.max_force])
+        cs[L.CS_N_plan] = min(max(P[L.P_N0], P[L.P_floor]), P[L.P_max_force])
 
 
 @njit(**jitcache.INNER)
@@ -200,13 +200,13 @@ def setpoint_law(cs, P, Q, seg_t, seg_v, seg_a, t):
     Plans for the worst case of ``[uncertainty]`` packed in ``P``
     (:func:`plan_setpoint`) and keeps the force its setpoint leaves in ``cs``.
     """
-    closing = cs[L.CS.N_plan] < 0.0
-    s, N_end = plan_setpoint(t, cs[L.CS.N_plan], closing, seg_t, seg_v, seg_a, P[L.P.horizon], P[L.P.k_mu],
-                             P[L.P.m_hi], P[L.P.c_worst], P[L.P.mu_lo], P[L.P.b], P[L.P.g], P[L.P.slip_target],
-                             P[L.P.rate_lo], P[L.P.rate_hi], P[L.P.tau], P[L.P.period], P[L.P.latency],
-                             P[L.P.setpoint_step], P[L.P.floor], P[L.P.plan_cap])
-    cs[L.CS.N_plan] = N_end
-    cs[L.CS.E] = s
+    closing = cs[L.CS_N_plan] < 0.0
+    s, N_end = plan_setpoint(t, cs[L.CS_N_plan], closing, seg_t, seg_v, seg_a, P[L.P_horizon], P[L.P_k_mu],
+                             P[L.P_m_hi], P[L.P_c_worst], P[L.P_mu_lo], P[L.P_b], P[L.P_g], P[L.P_slip_target],
+                             P[L.P_rate_lo], P[L.P_rate_hi], P[L.P_tau], P[L.P_period], P[L.P_latency],
+                             P[L.P_setpoint_step], P[L.P_floor], P[L.P_plan_cap])
+    cs[L.CS_N_plan] = N_end
+    cs[L.CS_E] = s
     return s
 
 

@@ -64,7 +64,7 @@ def law_log_rows(n_state: int) -> int:
 def law_start(P, Q):
     """``(x, x_next, p, nx)``: the law's state (its initial value ``x0``), room for the next state, its
     parameters and the state size."""
-    nx, npar = Q[L.Q.law_states], Q[L.Q.law_params]
+    nx, npar = Q[L.Q_law_states], Q[L.Q_law_params]
     xs, xn, pv = np.zeros(max(1, nx)), np.zeros(max(1, nx)), np.zeros(max(1, npar))
     for q in range(nx):
         xs[q] = P[L.LAW_AT + q]
@@ -82,11 +82,11 @@ def law_call(law, t, Nm, Fm, Mm, xs, xn, pv, nx, vmax, log, CL, col):
     """
     u = call_law(law, t, Nm, Fm, Mm, xs, pv, xn) if law != 0 else np.nan
     if log:
-        CL[L.CL.t, col] = t
-        CL[L.CL.N_meas, col] = Nm
-        CL[L.CL.F_meas, col] = Fm
-        CL[L.CL.M_o_meas, col] = Mm
-        CL[L.CL.u, col] = u
+        CL[L.CL_t, col] = t
+        CL[L.CL_N_meas, col] = Nm
+        CL[L.CL_F_meas, col] = Fm
+        CL[L.CL_M_o_meas, col] = Mm
+        CL[L.CL_u, col] = u
         for q in range(nx):
             CL[STATE_ROW + q, col] = xs[q]
     z = u * 0.0        # nan exactly when u or an entry of x_next is not finite
