@@ -36,8 +36,8 @@ JIT = dict(cache=True, nogil=True, error_model="numpy", no_cfunc_wrapper=True, f
 #: (:class:`CompiledOnly`).
 INNER = dict(JIT, no_cpython_wrapper=True)
 
-#: The options of a stage of the simulator's loop (the contact step, the drive, the sensor's filter, the
-#: tally): numba compiles it once, as a function of its own, and LLVM inlines its machine code into every
+#: The options of a stage of the simulator's loop (the contact step, the drive, the sensor's filter, the tally,
+#: the stop test): numba compiles it once, as a function of its own, and LLVM inlines its machine code into every
 #: caller (``forceinline``), so the loop runs as if it were written out.  numba's own inlining
 #: (``inline="always"``) would type and lower the stage again inside every caller: the contact step was
 #: compiled twice, and the simulator's first compile took ~25 % longer (issue 22).

@@ -60,9 +60,9 @@ from .packing import DIRECT_KEYS, Packed, law_pointer, pack
 from .record import (LAW_NONFINITE, NO_VARIANT, NONFINITE, NOT_STOPPED, OK, STOP_ROTATION, STOP_SLIP, finish,
                      log_call, record_row, stop_code, store_stop, tally)
 
-__all__ = ["pack", "Packed", "run", "variant", "check_variant", "jaw_velocity_grid", "P_FIELDS", "Q_FIELDS", "S_FIELDS", "H_FIELDS",
-           "CL_FIELDS", "DIRECT_KEYS", "new_summary", "new_history", "new_controller_log", "history_rows",
-           "controller_calls", "log_in_history", "controller_log_columns",
+__all__ = ["pack", "Packed", "run", "variant", "check_variant", "jaw_velocity_grid", "P_FIELDS", "Q_FIELDS",
+           "S_FIELDS", "H_FIELDS", "CL_FIELDS", "DIRECT_KEYS", "new_summary", "new_history", "new_controller_log",
+           "history_rows", "controller_calls", "log_in_history", "controller_log_columns",
            "law_pointer", "NO_SCHEDULE", "OK", "NONFINITE", "LAW_NONFINITE", "NO_VARIANT", "NOT_STOPPED", "STOP_SLIP",
            "STOP_ROTATION"]
 
@@ -435,7 +435,8 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
     return r_out - 1 if record else rows
 
 
-# a status, not an exception: the code that raises one from compiled code costs more to compile than the run's setup
+# a status, not an exception: the code that raises one from compiled code costs more to compile than the run's setup;
+# its sensor test is run's `ideal` again: passing that in instead measured 2 % slower runs (the loop's code layout)
 @njit(**jitcache.INNER)
 def _lacks_variant(P, Q, preview, hardware, lawful, gripper):
     """Whether the scenario needs code its variant of :func:`run` was compiled without (:func:`variant`)."""

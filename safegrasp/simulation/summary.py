@@ -38,6 +38,7 @@ import numpy as np
 
 from ..physics import layout as L
 from ..physics.contact import MODES
+from .record import LAW_NONFINITE, NONFINITE, OK, STOP_ROTATION, STOP_SLIP   # the kernel's codes
 
 __all__ = ["summarize", "summary_dict", "meets", "stop_message", "grip_limit_message", "STOP_CODES", "OK", "NONFINITE",
            "LAW_NONFINITE", "STOP_SLIP", "STOP_ROTATION"]
@@ -45,17 +46,8 @@ __all__ = ["summarize", "summary_dict", "meets", "stop_message", "grip_limit_mes
 #: Why a run stopped early, as stored in ``stop_reason`` (0: it ran to the end).
 #: ("law non-finite": a custom law's command or next state was not finite.)
 STOP_CODES = ("none", "slip", "rotation", "non-finite", "law non-finite")
-# the kernel's codes (S[status], S[stopped])
-OK, NONFINITE, LAW_NONFINITE = 0, 1, 2
-STOP_SLIP, STOP_ROTATION = 1, 2
 _NONFINITE_STOP, _LAW_STOP = STOP_CODES.index("non-finite"), STOP_CODES.index("law non-finite")
 _STICK_MODES = 3        # MODES[:3] are the stick modes (stick, incipient translational, incipient rotational)
-# the entries' positions as plain ints (an enum member's attribute lookup costs more than the rule it feeds)
-(_STATUS, _STOPPED, _ROWS, _FINAL_N, _PEAK_N, _SLIP, _ROT, _LAST_SLIDE, _FINAL_MODE, _MEAN_N, _MU_HAT, _MAX_SLIP,
- _MAX_ROT, _MEAN_N2, _FINAL_F, _FINAL_M, _EVENTS, _C_HAT, _EPISODES, _FIRST_EPISODE, _NEEDED) = (int(L.S[k]) for k in (
-    "status", "stopped", "rows", "final_N", "peak_N", "slip", "rotation", "last_slide_row", "final_mode", "mean_N",
-    "final_mu_hat", "max_abs_slip", "max_abs_rotation", "mean_N2", "final_F", "final_M_o", "slip_events",
-    "final_c_hat", "episodes", "first_episode", "needed_force"))
 _COUNTS = slice(int(L.MODE_COUNTS), int(L.MODE_COUNTS) + len(MODES))     # the five modes' entries, in order
 _SIZE = len(L.S)
 
@@ -86,30 +78,30 @@ def summarize(S, dt, crush_limit) -> dict:
     n = C.shape[1]
     h = np.asarray(dt, dtype=float)
     h = h if h.shape == (n,) else np.full(n, float(h))
-    code = C[_STATUS].astype(np.int64)
+    code = C[L.S_status].astype(np.int64)
     status = (code != OK).astype(np.int64)
-    stop = C[_STOPPED].astype(np.int64)
+    stop = C[L.S_stopped].astype(np.int64)
     stop[code == NONFINITE] = _NONFINITE_STOP
     stop[code == LAW_NONFINITE] = _LAW_STOP
-    final_mode = C[_FINAL_MODE].astype(np.int64)
+    final_mode = C[L.S_final_mode].astype(np.int64)
     held = (final_mode < _STICK_MODES) & (stop == 0)
-    steps = C[_ROWS].astype(np.int64)
-    settle = C[_LAST_SLIDE] * h
+    steps = C[L.S_rows].astype(np.int64)
+    settle = C[L.S_last_slide_row] * h
     settle[~held] = np.nan
-    margin = np.asarray(crush_limit, dtype=float) - C[_PEAK_N]          # nan without a limit
-    episodes, first, needed = C[_EPISODES], C[_FIRST_EPISODE].copy(), C[_NEEDED].copy()
+    margin = np.asarray(crush_limit, dtype=float) - C[L.S_peak_N]          # nan without a limit
+    episodes, first, needed = C[L.S_episodes], C[L.S_first_episode].copy(), C[L.S_needed_force].copy()
     first[episodes <= 0] = np.nan
     limited = needed > 0
     needed[~limited] = np.nan
     return {
         "scenario_status": status, "stop_reason": stop, "held": held, "final_mode": final_mode,
         "steps": steps, "duration": steps * h,
-        "final_normal_force": C[_FINAL_N], "peak_normal_force": C[_PEAK_N], "mean_normal_force": C[_MEAN_N],
-        "rms_normal_force": np.sqrt(C[_MEAN_N2]), "slip": C[_SLIP], "rotation": C[_ROT],
-        "max_abs_slip": C[_MAX_SLIP], "max_abs_rotation": C[_MAX_ROT],
+        "final_normal_force": C[L.S_final_N], "peak_normal_force": C[L.S_peak_N], "mean_normal_force": C[L.S_mean_N],
+        "rms_normal_force": np.sqrt(C[L.S_mean_N2]), "slip": C[L.S_slip], "rotation": C[L.S_rotation],
+        "max_abs_slip": C[L.S_max_abs_slip], "max_abs_rotation": C[L.S_max_abs_rotation],
         "settle_time": settle, "mode_time": C[_COUNTS].T * h[:, None],
-        "final_mu_hat": C[_MU_HAT], "final_friction": C[_FINAL_F], "final_moment": C[_FINAL_M],
-        "slip_events": C[_EVENTS].astype(np.int64), "final_c_hat": C[_C_HAT],
+        "final_mu_hat": C[L.S_final_mu_hat], "final_friction": C[L.S_final_F], "final_moment": C[L.S_final_M_o],
+        "slip_events": C[L.S_slip_events].astype(np.int64), "final_c_hat": C[L.S_final_c_hat],
         "crush_margin": margin, "crushed": margin < 0,
         "slip_episodes": episodes.astype(np.int64), "first_reflex_time": first,
         "grip_limited": limited, "needed_force": needed,
