@@ -18,7 +18,7 @@ from numba.core.registry import CPUDispatcher
 
 from .errors import SimulationError
 
-__all__ = ["refresh", "fingerprint", "JIT_MODULES", "JIT", "INNER", "STAGE", "CompiledOnly"]
+__all__ = ["refresh", "fingerprint", "JIT_MODULES", "JIT", "INNER", "STAGE", "PUBLIC_STAGE", "CompiledOnly"]
 
 #: The options of every compiled function of the package.  ``error_model="numpy"``: a float division by
 #: zero gives inf or NaN as in numpy instead of a Python exception, so the compiled code carries no
@@ -36,12 +36,17 @@ JIT = dict(cache=True, nogil=True, error_model="numpy", no_cfunc_wrapper=True, f
 #: (:class:`CompiledOnly`).
 INNER = dict(JIT, no_cpython_wrapper=True)
 
-#: The options of a stage of the simulator's loop (the contact step, the drive, the sensor's filter, the tally,
-#: the stop test): numba compiles it once, as a function of its own, and LLVM inlines its machine code into every
-#: caller (``forceinline``), so the loop runs as if it were written out.  numba's own inlining
+#: The options of a stage of the simulator's loop (the drive's regulation and stall, the sensor's filter, the
+#: tally, the stop test): numba compiles it once, as a function of its own, and LLVM inlines its machine code
+#: into every caller (``forceinline``), so the loop runs as if it were written out.  numba's own inlining
 #: (``inline="always"``) would type and lower the stage again inside every caller: the contact step was
-#: compiled twice, and the simulator's first compile took ~25 % longer (issue 22).
-STAGE = dict(JIT, forceinline=True)
+#: compiled twice, and the simulator's first compile took ~25 % longer (issue 22).  Only compiled code calls
+#: a stage, as for :data:`INNER`.
+STAGE = dict(INNER, forceinline=True)
+
+#: A stage that Python calls too (the contact step, the drive's step, the setpoint drive's step): with the
+#: CPython wrapper.
+PUBLIC_STAGE = dict(JIT, forceinline=True)
 
 #: Modules of the package that hold cached numba functions.
 JIT_MODULES = ("jitcache.py", "physics/contact.py", "physics/estimators.py", "physics/preview.py", "physics/reflex.py",

@@ -53,7 +53,7 @@ STICK, INCIPIENT_TRANSLATIONAL, INCIPIENT_ROTATIONAL, TRANSLATIONAL_SLIP, ROTATI
 STICK_ROUNDING = 1e-12
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _friction(w, om, N, mu, b, c):
     """Friction (F, T) of one jaw for a twist (w, om); (0, 0) at rest."""
     if N <= 0.0 or (w == 0.0 and om == 0.0):
@@ -98,7 +98,7 @@ def n_req_kernel(F, Mo, mu, b):
     return (2.0 * abs(Mo) + math.sqrt(4.0 * Mo * Mo + b * b * F * F)) / (mu * b)
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def mu_from_wrench_kernel(F, Mo, N, b):
     """Compiled scalar :func:`mu_from_wrench` (for other compiled code)."""
     if N <= 0.0:
@@ -174,7 +174,7 @@ def _stick_mode(F, Mo, N, mu, b, tol):
 
 # inlined into its callers (jitcache.STAGE): the simulator's step is a chain of dependent operations, and a call
 # with its spills and returned tuple sits on that chain (measured: ~0.1 ms of a 30 000-step run)
-@njit(**jitcache.STAGE)
+@njit(**jitcache.PUBLIC_STAGE)
 def prox_step(w_hat, om_hat, N, m, I, mu, b, c, h, tol):
     """One exact (Moreau-Jean) velocity step of the grasp.
 

@@ -153,14 +153,14 @@ def feedback_step(kind, est, mu_hat, N_meas, F_meas, M_meas, b, mu, contact, sig
     return _limit(u, vmax), mu_hat
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _envelope_at(t, cs, P, seg_t, seg_v, seg_a, mu_req):
     """The envelope at ``t`` for the object the law plans for now (``cs``: ``m_req``, ``c_req``)."""
     return envelope(t, P[L.P_horizon], seg_t, seg_v, seg_a, P[L.P_k_mu], cs[L.CS_m_req], cs[L.CS_c_req], mu_req,
                     P[L.P_b], P[L.P_g], P[L.P_slip_target], P[L.P_rate_limit], P[L.P_lead])
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _preview(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas, mu_hat):
     """The preview law's command (before the speed limit); updates its estimates and its reflex in ``cs``."""
     b, g, T = P[L.P_b], P[L.P_g], P[L.P_period]
@@ -204,7 +204,7 @@ def _preview(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas, mu_hat):
     return reflex_command(cs, P, u, N_now, committed, cap)
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _probe(cs, P, seg_t, seg_v, seg_a, t, N_meas, F_meas, a_s, mu_req, E0, E1):
     """Lower the grip slowly to find the friction (``controller.probe`` N/s): ``(E0, E1)`` to track.
 

@@ -46,7 +46,7 @@ def _lag(x, xd, u, tau, t, e):
 
 
 # inlined into the simulator's loop (jitcache.STAGE), where a call sits on the step's chain of dependent operations
-@njit(**jitcache.STAGE)
+@njit(**jitcache.PUBLIC_STAGE)
 def jaw_step(x, xd, u, h, tau, lag, a_max):
     """Jaw displacement and closing speed ``(x, xd)`` after one step ``h`` under the held command ``u``.
 
@@ -131,7 +131,7 @@ def regulate(N, T, t, tau, R):
 
 
 # inlined into the simulator's loop, like the velocity drive's jaw_step
-@njit(**jitcache.STAGE)
+@njit(**jitcache.PUBLIC_STAGE)
 def setpoint_step(N, T, h, tau, lag, R):
     """The force after one simulator step ``h`` toward the held target ``T``; ``lag = exp(-h/tau)`` (0 if ``tau = 0``)."""
     return _regulate(N, T, h, tau, lag, R)

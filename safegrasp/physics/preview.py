@@ -65,7 +65,7 @@ def acceleration_at(t, seg_t, seg_a):
     return seg_a[j]
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def velocity_jump(j, seg_t, seg_v, seg_a):
     """The ideal velocity step at the start of segment ``j`` (m/s)."""
     if j == 0:
@@ -73,7 +73,7 @@ def velocity_jump(j, seg_t, seg_v, seg_a):
     return seg_v[j] - (seg_v[j - 1] + seg_a[j - 1] * (seg_t[j] - seg_t[j - 1]))
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _reach(r, t0, t, R, lead):
     """The force needed now to meet ``r`` from ``t0`` on with a drive of rate ``R`` starting ``lead`` late."""
     if t0 <= t + lead:
@@ -106,7 +106,7 @@ def envelope(t, horizon, seg_t, seg_v, seg_a, k_mu, m, c, mu, b, g, slip_target,
     return E
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def update_estimates(cs, N, F, Mo, a, b, g, mu_req, sigma_F, sigma_M, use_moment, m_hi, c_worst, count):
     """Fold one measured sample into the mass and CoM estimates; set ``m_req`` and ``c_req`` in ``cs``.
 

@@ -89,7 +89,7 @@ T_PROBE_SLIDE = 0.02
 STEADY, CHANGING, PLANNED_SLIP = 0, 1, 2
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def steady_code(ts, seg_t, seg_v, seg_a, period, settle, slip_target):
     """What the planned motion does at the sample time ``ts`` (s): :data:`STEADY`, :data:`CHANGING` or
     :data:`PLANNED_SLIP`.
@@ -146,7 +146,7 @@ def detect(cs, P, N, F, Mo, a_s, mu_hat, code):
     return changed and at_limit, changed, at_limit, True, ended
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def friction_to_plan(cs, P, known, mu_hat, slip, probing):
     """The friction the law plans with; a slip makes it the slip's (and restarts the statistics if lower).
 
@@ -167,7 +167,7 @@ def friction_to_plan(cs, P, known, mu_hat, slip, probing):
     return mu_req
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def mass_evidence(cs, P, N, F, a_s, changed, steady):
     """Outside a slip episode, the mass the steady load proves; a proven mass above the set's raises ``m_req``."""
     g = P[L.P_g]
@@ -178,13 +178,13 @@ def mass_evidence(cs, P, N, F, a_s, changed, steady):
         cs[L.CS_m_req] = cs[L.CS_m_lb]
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def ratchet_period(P):
     """How long the floor waits before a raise (s): twice the loop's lead and delay, and five periods."""
     return 2.0 * (P[L.P_lead] + P[L.P_delay]) + 5.0 * P[L.P_period]
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def episode(cs, P, t, F, a_s, mu_hat, opened, confirmed, at_limit, steady, N_now, f_req):
     """Open, raise or close the slip episode and its floor (module docstring); ``f_req = f(c_req)``."""
     g = P[L.P_g]
@@ -221,7 +221,7 @@ def episode(cs, P, t, F, a_s, mu_hat, opened, confirmed, at_limit, steady, N_now
         cs[L.CS_t_raise] = t
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def stop_distance(xd, tau, a_max):
     """How far jaws closing at ``xd`` (m/s) still move when commanded to stop (m; the drive of
     :func:`safegrasp.physics.drive.jaw_step`: the lag ``tau``, the acceleration limit ``a_max``)."""
@@ -236,7 +236,7 @@ def stop_distance(xd, tau, a_max):
     return xd * tau
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def predicted(cs, P, N_meas):
     """``(N_now, committed)``: the force now (the delayed sample plus what the jaws moved since) and what
     the jaws' speed still adds if stopped (N)."""
@@ -247,7 +247,7 @@ def predicted(cs, P, N_meas):
     return N_meas + k * unseen, k * stop_distance(cs[L.CS_jaw_speed], P[L.P_tau], P[L.P_max_accel])
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def reflex_command(cs, P, u, N_now, committed, cap):
     """The command after the reflex (at once toward the floor) and the cap (never past it)."""
     kT = P[L.P_k] * P[L.P_period]
@@ -256,13 +256,14 @@ def reflex_command(cs, P, u, N_now, committed, cap):
     return min(u, (cap - N_now - committed) / kT)
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def delay_periods(P):
     """The sensor delay in whole controller periods (at most :data:`safegrasp.physics.layout.RING`)."""
-    return min(L.RING, int(math.ceil(P[L.P_delay] / P[L.P_period] - 1e-9)))
+    k = math.ceil(P[L.P_delay] / P[L.P_period] - 1e-9)     # an int64 in numba, as in Python
+    return k if k < L.RING else L.RING      # not min(): numba compiles a builtin as a function of its own
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def drive_model(cs, P, u):
     """Advance the law's model of its drive by one period under the command ``u`` (m/s) it has just given."""
     tau, T = P[L.P_tau], P[L.P_period]

@@ -48,7 +48,7 @@ def _mix(z):
     return z ^ (z >> np.uint64(31))
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _word(stream, k):
     """Word ``k`` (>= 1) of the SplitMix64 stream seeded with ``stream``."""
     return _mix(stream + np.uint64(k) * _GOLDEN)
@@ -75,7 +75,7 @@ _ZF = np.exp(-0.5 * _ZX * _ZX)                  # the density (unnormalised) at 
 _LAYER = np.uint64(127)
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _layer_uniform(w):
     """The ziggurat layer of word ``w`` (its low 7 bits) and its uniform in (-1, 1) (its top 53 bits)."""
     return int(w & _LAYER), 2.0 * _unit(w) - 1.0
@@ -105,12 +105,12 @@ def keyed_deviate(key, sample, channel):
     return _outside_rectangle(w0)
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _outside_rectangle(w0):
     """The deviate whose first word ``w0`` failed its layer's rectangle test: the wedge or tail test, then
     the next words of the stream (word ``k`` is ``_word(w0, k)``)."""
     i, u = _layer_uniform(w0)
-    k = 1
+    k = np.int64(1)         # not the literal 1: _word is compiled once
     while True:
         if i == 0:                                   # the base layer's tail beyond r (Marsaglia 1964)
             while True:
@@ -131,9 +131,10 @@ def _outside_rectangle(w0):
 
 @njit(**jitcache.JIT)
 def fill_deviates(key, j0, out, words):
-    """``out[s, ch] = keyed_deviate(key, j0 + s, ch)`` for every sample ``s`` and channel ``ch`` of ``out``.
+    """``out[3*s + ch] = keyed_deviate(key, j0 + s, ch)`` for every sample ``s`` and channel ``ch``.
 
-    ``out``: a C-contiguous ``(B, 3)`` float array; ``words``: a scratch
+    ``out``: a float array of ``3*B`` (a ``(B, 3)`` array's ``reshape(-1)``:
+    flat, as numba compiles a reshape's shape check as a function of its own); ``words``: a scratch
     uint64 array of ``3*B``.  The same numbers as :func:`keyed_deviate`, a
     block at a time: the first words of all ``3*B`` deviates are hashed in
     one loop and the rectangle test that decides 97.2 % of them made in a
@@ -141,7 +142,7 @@ def fill_deviates(key, j0, out, words):
     rest are left NaN there and finished as :func:`keyed_deviate` finishes
     them, from the same first word.
     """
-    o = out.reshape(-1)
+    o = out
     # deviate (s, ch) hashes the counter 3*(j0 + s) + ch + 1, and 3*s + ch is its index q in `o`
     _hash_words(np.uint64(key) + (np.uint64(3) * np.uint64(j0) + np.uint64(1)) * _GOLDEN, words)
     _rectangles(words, o)
@@ -157,7 +158,7 @@ def fill_deviates(key, j0, out, words):
     _finish(o, words, n - n % 8, n)
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _finish(o, words, lo, hi):
     """The deviates ``lo..hi-1`` of ``o`` that the rectangle test left NaN, from their first words."""
     for q in range(lo, hi):
@@ -167,13 +168,13 @@ def _finish(o, words, lo, hi):
 
 # the two loops as functions of their own: written inline in fill_deviates, the compiler left the second one
 # scalar (measured: the vectorised form makes a noisy paper-case run 2 % faster)
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _hash_words(k0, words):
     for q in range(words.size):
         words[q] = _mix(k0 + np.uint64(q) * _GOLDEN)
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _rectangles(words, o):
     for q in range(o.size):
         # _layer_uniform written out: its int() index makes this loop 1 % slower in the simulator
@@ -230,7 +231,7 @@ def _stream_seeds(seed, first, out):
 NOISE_BLOCK = 1024
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def measure(sN, sM, qF, qM, Nf, Ff, Mf, dN, dF, dM):
     """A sample of the filtered signals ``(N, F, M_o)`` with the noise deviates ``(dN, dF, dM)``, quantised.
 
@@ -262,7 +263,7 @@ def sensor_start(key, samples, d, ideal, noisy, sN, sM, qF, qM, Nf, Ff, Mf, nois
     signal); ``noisy``: noise on some channel; ``noise``: ``None`` when the
     run has none (the noise generator is then not compiled in: numba removes
     a test of an argument against ``None``), else ``True``.  The noise is drawn a block of
-    ``B`` samples at a time, off the loop's critical path: row ``s`` of
+    ``B`` samples at a time, off the loop's critical path: entries ``3*s .. 3*s + 2`` of
     ``dev`` the noise of the block's sample ``s``; row ``d + s`` of ``line``
     its reading, rows ``0..d-1`` the ``d`` readings before the block (the
     reading at ``t = 0`` until ``d`` samples exist), so that the controller
@@ -271,10 +272,14 @@ def sensor_start(key, samples, d, ideal, noisy, sN, sM, qF, qM, Nf, Ff, Mf, nois
     """
     dN = dF = dM = 0.0      # what measure() reads only with noise
     if noise is not None:
-        dN, dF, dM = keyed_deviate(key, 0, 0), keyed_deviate(key, 0, 1), keyed_deviate(key, 0, 2)
+        z = np.int64(0)         # not literals: numba compiles a callee once per literal argument value
+        dN, dF, dM = keyed_deviate(key, z, z), keyed_deviate(key, z, z + 1), keyed_deviate(key, z, z + 2)
     Nm, Fm, Mm = measure(sN, sM, qF, qM, Nf, Ff, Mf, dN, dF, dM)
-    B = 1 if ideal else min(NOISE_BLOCK, max(1, samples))
-    dev = np.zeros((B, 3))
+    # min/max of ints written out: numba compiles each builtin's overload as a function of its own
+    B = 1 if ideal or samples < 1 else (NOISE_BLOCK if samples > NOISE_BLOCK else samples)
+    dev = np.empty(3 * B)
+    for q in range(3 * B):  # zero: the noise of a noiseless sensor (np.zeros compiles three functions more)
+        dev[q] = 0.0
     words = np.empty(3 * B if noisy else 0, np.uint64)
     line = np.empty((d + B, 3))
     for q in range(d):
@@ -294,7 +299,7 @@ def sensor_refill(key, j, d, noisy, dev, words, line, noise):
     inlined: the per-sample part is a few array reads and writes in the loop.
     ``noise`` as for :func:`sensor_start`.
     """
-    B = dev.shape[0]
+    B = dev.size // 3
     for q in range(d):
         line[q, 0], line[q, 1], line[q, 2] = line[B + q, 0], line[B + q, 1], line[B + q, 2]
     if noise is not None:

@@ -54,13 +54,13 @@ __all__ = ["SETPOINT", "pack_setpoint", "plan_setpoint", "setpoint_law", "setpoi
 SETPOINT = 1
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _need(t, horizon, seg_t, seg_v, seg_a, k_mu, m, c, mu, b, g, slip_target, R):
     """The force needed at ``t``: the current requirement (``horizon = 0``) or the envelope of what comes."""
     return envelope(t, horizon, seg_t, seg_v, seg_a, k_mu, m, c, mu, b, g, slip_target, R, 0.0)
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _covers(s, N_start, closing, a, e, seg_t, seg_v, seg_a, horizon, k_mu, m, c, mu, b, g, slip_target, R_lo, R_hi,
             tau, extra):
     """Whether the setpoint ``s`` held over ``[a, e]`` from ``N_start`` keeps the force above what is needed.
@@ -89,7 +89,7 @@ def _covers(s, N_start, closing, a, e, seg_t, seg_v, seg_a, horizon, k_mu, m, c,
     return True
 
 
-@njit(**jitcache.JIT)
+@njit(**jitcache.INNER)
 def _impulse_ends(seg_t, seg_v, seg_a, slip_target):
     """When the preload of each ideal velocity step ends (s; the requirement's other breakpoints)."""
     out = np.empty(seg_t.size)

@@ -243,11 +243,14 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
         if Q[L.Q_interface] == SETPOINT:
             setpoint_reset(cs, P, Q)
         q_cap = dL // every + 2
-        q_row, q_T = np.zeros(q_cap, np.int64), np.zeros(q_cap)
+        # the setpoints in flight: an entry is read only after it is written (q_n), so no zero fill
+        q_row = np.empty(q_cap, np.int64)
+        q_T = np.empty(q_cap)
     if lawful is not None:
         xs, xn, pv, nx = law_start(P, Q)
-    custom, bad = closed and kind == CUSTOM, False
     zero = np.int64(0)      # not the literal 0: numba would compile a callee once more for a literal argument
+    custom = closed and kind == CUSTOM
+    bad = zero < 0          # False, typed bool as in the custom law's variant: stop_code is compiled once
     u_lim = math.inf if setpoint else vmax      # on a setpoint gripper a custom law's command is a force (N)
     log = record and (kind == CUSTOM or not _log_in_history(every, rec))
     if gripper is not None and setpoint:
@@ -328,9 +331,9 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
     sumN = 0.0
     sumN2 = 0.0
     peakN = 0.0
-    last_slide = 0
-    was_stuck = False
-    events = 0
+    last_slide = zero       # typed, not literal, as `zero`: tally is compiled once
+    was_stuck = zero < 0
+    events = zero
     max_y = 0.0
     max_th = 0.0
     mu_used = cs[L.CS_mu_hat]
@@ -379,7 +382,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
             elif hardware is not None:
                 if slot == B:
                     slot = sensor_refill(key, j_sample, d, noisy, dev, words, line, hardware)
-                Nq, Fq, Mq = measure(sN, sM, qF, qM, Nf, Ff, Mf, dev[slot, 0], dev[slot, 1], dev[slot, 2])
+                Nq, Fq, Mq = measure(sN, sM, qF, qM, Nf, Ff, Mf, dev[3 * slot], dev[3 * slot + 1], dev[3 * slot + 2])
                 if d == 0:
                     Nm, Fm, Mm = Nq, Fq, Mq
                 else:               # into the delay line; out comes the reading d samples older

@@ -59,14 +59,14 @@ def test_a_block_of_deviates_is_the_same_numbers_one_at_a_time(deviates):
     key, words = noise_key(12345), np.empty(3 * 64, np.uint64)
     for j0 in (0, 1, 63, 1000, 99_937, 399_936):
         out = np.empty((64, 3))
-        fill_deviates(key, j0, out, words)
+        fill_deviates(key, j0, out.reshape(-1), words)
         assert np.array_equal(out, deviates[j0:j0 + 64])
     for rows in (1, 3, 7, 333):                  # blocks of any size (the scan takes groups of 8 deviates)
         out = np.empty((rows, 3))
-        fill_deviates(key, 2000, out, np.empty(3 * rows, np.uint64))
+        fill_deviates(key, 2000, out.reshape(-1), np.empty(3 * rows, np.uint64))
         assert np.array_equal(out, deviates[2000:2000 + rows])
     big = np.empty((4096, 3))
-    fill_deviates(key, 5000, big, np.empty(3 * 4096, np.uint64))
+    fill_deviates(key, 5000, big.reshape(-1), np.empty(3 * 4096, np.uint64))
     assert np.array_equal(big, deviates[5000:9096])
     # the slow path was taken: the rectangles end at r = 3.4426, so a deviate beyond it came from the tail
     assert np.sum(np.abs(big) > 3.442619855899) > 0

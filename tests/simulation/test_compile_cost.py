@@ -4,6 +4,8 @@
   a call from Python refuses (a ``SimulationError``) instead of crashing the interpreter;
 * the plain variant of ``kernel.run`` (a built-in law, an ideal sensor, a speed-driven gripper)
   compiles none of the code of the hardware sensor, the setpoint gripper or a custom law;
+* no callee is compiled twice for one signature because a caller passed a literal (numba types ``0`` or
+  ``False`` as a literal first and compiles the callee for it, then again for the unified type);
 * a run that stops early keeps its last row, once.
 """
 from __future__ import annotations
@@ -88,6 +90,39 @@ print("ok", r.summary()["steps"])
                              env=dict(os.environ, NUMBA_CACHE_DIR=cache))
     assert out.returncode == 0, out.stderr[-3000:]
     assert out.stdout.strip() == "ok 1000"
+
+
+def test_no_callee_is_compiled_again_for_a_literal_argument():
+    """A fresh process runs the paper's design (plain variant) and ``gripper_1khz`` (the noisy, delayed
+    sensor): no safegrasp function is compiled twice for argument types that differ only in literalness
+    (the tally with its counters' initial ``0``/``False``, the noise deviates of ``t = 0``, a word of the
+    noise stream)."""
+    code = """
+from collections import defaultdict
+from numba.core import event, types
+import safegrasp as sg
+seen = defaultdict(list)
+class Compiles(event.Listener):
+    def on_start(self, e):
+        f = e.data["dispatcher"].py_func
+        if f.__module__.startswith("safegrasp"):
+            seen[f.__module__ + "." + f.__qualname__].append(tuple(types.unliteral(a) for a in e.data["args"]))
+    def on_end(self, e):
+        pass
+event.register("numba:compile", Compiles())
+sg.simulate(sg.load_design("paper_stationary", overrides={"sim.duration": 0.01}))
+sg.simulate(sg.load_design("gripper_1khz", overrides={"sim.duration": 0.05}))
+twice = {f: sigs for f, sigs in seen.items() if len(set(sigs)) < len(sigs)}
+assert not twice, twice
+assert {"safegrasp.simulation.record.tally", "safegrasp.physics.sensing.keyed_deviate",
+        "safegrasp.physics.sensing.fill_deviates"} <= set(seen), sorted(seen)
+print("ok", len(seen))
+"""
+    with tempfile.TemporaryDirectory() as cache:
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600,
+                             env=dict(os.environ, NUMBA_CACHE_DIR=cache))
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.startswith("ok ")
 
 
 @pytest.mark.parametrize("record_every", [1, 7])
