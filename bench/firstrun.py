@@ -134,6 +134,57 @@ itself (~40 % of the compile; numba's SSA reconstruction and lowering of its
 2 045 typed IR statements, 3 850 before the second step), ~30 small callees at 0.05-0.3 s each (most of it
 numba's per-function lowering and LLVM code generation), and LLVM on the
 linked kernel (~20 %).
+
+Fourth step (main at 79b7972 against 70f122b, and against 438a6d3, the
+version the issue timed; ``--repeat 3`` or 5, one source after the other, the
+machine idle, load 0.4 to 1.1).  This VM has a fast and a slow state, about 2.5x
+apart in compile time, that change from one minute to the next: the third
+step's 9.3 s was measured in the slow state; the rows below all in the fast
+one, in which 438a6d3 takes the issue's own figures (cold 20.0 s, warm 1.5 s,
+against the issue's 19.5 s and 2.3 s):
+
+=========================  ==========  ===============  ===============  ==================  =========
+design, source             load        cold wall / cpu  warm wall / cpu  cold - warm (wall)  (cpu)
+=========================  ==========  ===============  ===============  ==================  =========
+paper_stationary, 438a6d3  0.92        20.0 s / 20.2 s  1.48 s / 1.68 s  18.5 s              18.5 s
+paper_stationary, 438a6d3  0.90        16.6 s / 16.8 s  1.21 s / 1.41 s  15.4 s              15.4 s
+paper_stationary, 70f122b  0.67, 1.04  5.7, 5.0 s       1.50, 1.29 s     4.35, 3.62 s (x5)   4.32, 3.60
+paper_stationary, 70f122b  0.42, 0.80  5.5, 4.6 s       1.63, 1.23 s     3.99, 3.27 s        3.96, 3.25
+paper_stationary, 79b7972  0.74, 0.86  4.8, 4.9 s       1.15, 1.63 s     3.65, 3.24 s        3.63, 3.21
+gripper_1khz_preview, 438  0.61        18.7 s / 18.9 s  1.28 s / 1.49 s  17.3 s              17.3 s
+gripper_1khz_preview, 70f  0.17, 0.96  13.6, 12.0 s     1.34, 1.26 s     12.2, 10.8 s        12.1, 10.8
+gripper_1khz_preview, 79b  0.98        11.8 s / 12.0 s  1.29 s / 1.49 s  10.5 s              10.5 s
+=========================  ==========  ===============  ===============  ==================  =========
+
+The goal is met for the first ``simulate`` a new user runs (the paper case of
+the README, built-in law, ideal sensor): 3.2 to 4.4 s above the warm run in
+the fast state, from 15 to 18.5 s; in the slow state it is about 2.5x that
+(the third step's 9.3 s).  It is not met by the preview law on the 1 kHz
+hardware loop (``gripper_1khz_preview``: 10.5 s, from 17.3 s), whose variant
+compiles ~90 functions (the preview law, its reflex, the noise generator, the
+setpoint planner).  This step's own share is small (3 to 8 %, within the
+noise of these timings; cProfile's count of numba's Python work: paper case
+15.5 M to 14.8 M calls, preview 38.4 M to 36.7 M):
+
+* no callee compiled twice for a literal argument: numba types ``0`` and
+  ``False`` as literals first and compiled the callee for them, then again
+  for the unified type (the tally, from its counters' initial values; the
+  three noise deviates of ``t = 0``; a word of the noise stream; the stop
+  test's flag, across variants);
+* the noise block is a flat array (numba compiles ``reshape``'s shape check
+  as a function of its own), and ``np.zeros``, ``min``/``max`` of ints in
+  the sensor's and the reflex's setup are written out;
+* the preview law's, the reflex's, the setpoint planner's and the noise
+  generator's helpers that only compiled code calls, and the loop's stages
+  that Python does not call, have no CPython wrapper (``jitcache.INNER``,
+  ``jitcache.STAGE``; the contact step and the drives, which Python calls,
+  are ``jitcache.PUBLIC_STAGE``).
+
+What is left in the paper case (in-process, fast state, ~3.1 s): numba's
+first-use set-up (~0.3 s for any first compile), ``run`` itself (~0.95 s),
+the contact step (~0.4 s), ~30 callees at 0.02-0.1 s, and LLVM, which
+optimises and generates machine code again at every level of the call tree
+for everything linked below it (the preview design: 3.4 s of its ~10 s).
 """
 from __future__ import annotations
 

@@ -172,7 +172,7 @@ def _stick_mode(F, Mo, N, mu, b, tol):
     return INCIPIENT_ROTATIONAL
 
 
-# inlined into its callers (jitcache.STAGE): the simulator's step is a chain of dependent operations, and a call
+# inlined into its callers (jitcache.PUBLIC_STAGE): the simulator's step is a chain of dependent operations, and a call
 # with its spills and returned tuple sits on that chain (measured: ~0.1 ms of a 30 000-step run)
 @njit(**jitcache.PUBLIC_STAGE)
 def prox_step(w_hat, om_hat, N, m, I, mu, b, c, h, tol):

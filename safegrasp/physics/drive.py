@@ -45,7 +45,7 @@ def _lag(x, xd, u, tau, t, e):
     return x + (u * t + (xd - u) * tau * (1.0 - e)), u + (xd - u) * e
 
 
-# inlined into the simulator's loop (jitcache.STAGE), where a call sits on the step's chain of dependent operations
+# inlined into the simulator's loop (jitcache.PUBLIC_STAGE), where a call sits on the step's chain of dependent operations
 @njit(**jitcache.PUBLIC_STAGE)
 def jaw_step(x, xd, u, h, tau, lag, a_max):
     """Jaw displacement and closing speed ``(x, xd)`` after one step ``h`` under the held command ``u``.

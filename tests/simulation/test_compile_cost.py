@@ -1,7 +1,8 @@
 """What keeps the first compile of the simulator short (issue 22), and that it changes no number.
 
-* the functions only compiled code calls are compiled without a Python wrapper (``jitcache.INNER``):
-  a call from Python refuses (a ``SimulationError``) instead of crashing the interpreter;
+* the functions only compiled code calls are compiled without a Python wrapper (``jitcache.INNER``, and the
+  loop's stages ``jitcache.STAGE``): a call from Python refuses (a ``SimulationError``) instead of crashing the
+  interpreter; the stages Python calls keep theirs (``jitcache.PUBLIC_STAGE``);
 * the plain variant of ``kernel.run`` (a built-in law, an ideal sensor, a speed-driven gripper)
   compiles none of the code of the hardware sensor, the setpoint gripper or a custom law;
 * no callee is compiled twice for one signature because a caller passed a literal (numba types ``0`` or
@@ -11,6 +12,7 @@
 from __future__ import annotations
 
 import importlib
+import math
 import os
 import subprocess
 import sys
@@ -63,6 +65,16 @@ def test_public_kernels_keep_their_python_wrapper():
     assert np.isfinite(update_estimate_kernel(0, 0.4, 1.0, 0.0, 3.0, 0.02, 0.4, 0.0, 0.0, 0.0))
     assert jaw_velocity_grid(np.zeros(1), np.ones(1), np.zeros(1), 1e-3, 3).tolist() == [1.0] * 4
     assert log_in_history(1, 1) in (True, False)
+    # the stages Python calls (tests, the tuner's smooth model): a free fall for one step, the drive's steps
+    from safegrasp.physics.contact import prox_step
+    from safegrasp.physics.drive import jaw_step, setpoint_step
+    w, om, F, T, mode = prox_step(-1e-3 * 9.81, 0.0, 0.0, 0.1, 1e-4, 0.5, 0.02, 0.0, 1e-3, 1e-12)
+    assert (w, om, F, T) == (pytest.approx(-1e-3 * 9.81), 0.0, 0.0, 0.0)
+    assert jaw_step(0.0, 0.0, 0.01, 1e-3, 0.0, 0.0, math.inf) == (pytest.approx(1e-5), pytest.approx(0.01))
+    assert np.isfinite(setpoint_step(1.0, 2.0, 1e-3, 0.01, math.exp(-0.1), 100.0))
+    from safegrasp.simulation.record import stop_code, tally
+    for stage in (stop_code, tally):
+        assert isinstance(stage, jitcache.CompiledOnly), stage
 
 
 def test_the_plain_variant_compiles_no_hardware_setpoint_or_custom_code():
