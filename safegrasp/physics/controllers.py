@@ -46,7 +46,7 @@ from .reflex import (T_PROBE_SLIDE, detect, drive_model, episode, friction_to_pl
                      reflex_command, steady_code)
 
 __all__ = ["CONTROLLERS", "COM_ESTIMATORS", "FORCE", "LIMIT_SURFACE", "CONSTANT", "PREVIEW", "CUSTOM", "PAPER_GAINS", "closing_speed", "force_demand",
-           "demand_kernel", "command_kernel", "controller_reset", "speed_reset", "controller_step", "feedback_step", "STATE_FIELDS",
+           "demand_kernel", "command_kernel", "controller_reset", "speed_reset", "controller_step", "law_step", "feedback_step", "STATE_FIELDS",
            "STATE_SIZE"]
 
 #: Controller kinds, indexed by the integer codes the compiled kernel uses.
@@ -112,11 +112,20 @@ def controller_step(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas):
     setpoint gripper the preview law gives the setpoint instead (N;
     :func:`safegrasp.physics.setpoint.setpoint_law`), which reads no measurement.
     """
+    return law_step(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas, True)
+
+
+# the simulator calls this with its variant argument `gripper`: None leaves the setpoint schedule (its planner,
+# ~15 % of the preview design's first compile) out of a variant that steps no setpoint gripper (issue 22)
+@njit(**jitcache.INNER)
+def law_step(cs, P, Q, seg_t, seg_v, seg_a, t, N_meas, F_meas, M_meas, gripper):
+    """:func:`controller_step`; ``gripper``: ``None`` when the caller steps no setpoint gripper, else ``True``."""
     kind, est = Q[L.Q_controller], Q[L.Q_estimator]
-    if Q[L.Q_interface] == SETPOINT and kind == PREVIEW:    # a setpoint schedule, open loop in force
-        u = setpoint_law(cs, P, Q, seg_t, seg_v, seg_a, t)
-        cs[L.CS_u] = u
-        return u
+    if gripper is not None:
+        if Q[L.Q_interface] == SETPOINT and kind == PREVIEW:    # a setpoint schedule, open loop in force
+            u = setpoint_law(cs, P, Q, seg_t, seg_v, seg_a, t)
+            cs[L.CS_u] = u
+            return u
     if kind != PREVIEW:
         u, mu_hat = feedback_step(kind, est, cs[L.CS_mu_hat], N_meas, F_meas, M_meas, P[L.P_b], P[L.P_mu],
                                   P[L.P_contact], P[L.P_sigma_F], P[L.P_sigma_M], P[L.P_k_mu], P[L.P_k_N], P[L.P_v],

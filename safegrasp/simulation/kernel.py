@@ -50,7 +50,7 @@ from .. import jitcache
 from ..errors import SimulationError
 from ..physics import layout as L
 from ..physics.contact import STICK, prox_step
-from ..physics.controllers import CONSTANT, CUSTOM, PREVIEW, controller_step, feedback_step, speed_reset
+from ..physics.controllers import CONSTANT, CUSTOM, PREVIEW, feedback_step, law_step, speed_reset
 from ..physics.drive import jaw_step, setpoint_step, setpoint_target, stall
 from ..physics.layout import STATE_SIZE
 from ..physics.sensing import measure, noise_key, sensor_filter, sensor_refill, sensor_start
@@ -261,7 +261,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
                 if lawful is not None:
                     s0, bad = law_call(law, 0.0, 0.0, 0.0, 0.0, xs, xn, pv, nx, u_lim, log, CL, zero)
             elif preview is not None:    # the only other law a setpoint gripper takes
-                s0 = controller_step(cs, P, Q, seg_t, seg_v, seg_a, 0.0, 0.0, 0.0, 0.0)
+                s0 = law_step(cs, P, Q, seg_t, seg_v, seg_a, 0.0, 0.0, 0.0, 0.0, gripper)
             u0_called = True
         N = setpoint_target(s0, res, f_floor, f_max) if Q[L.Q_closes] == 1 else min(max(P[L.P_N0], f_floor), f_max)
         T_now = N
@@ -310,7 +310,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
                                                kmu, kN, v, vmax)
             cs[L.CS_u] = u
         elif preview is not None:
-            u = controller_step(cs, P, Q, seg_t, seg_v, seg_a, 0.0, Nm, Fm, Mm)
+            u = law_step(cs, P, Q, seg_t, seg_v, seg_a, 0.0, Nm, Fm, Mm, gripper)
         if gripper is not None and setpoint:
             q_row[0], q_T[0], q_n = dL + 1, setpoint_target(u, res, f_floor, f_max), 1
         if log:
@@ -400,7 +400,7 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
             elif closed:
                 if kind == PREVIEW:
                     if preview is not None:
-                        u = controller_step(cs, P, Q, seg_t, seg_v, seg_a, t, Nm, Fm, Mm)
+                        u = law_step(cs, P, Q, seg_t, seg_v, seg_a, t, Nm, Fm, Mm, gripper)
                 else:   # the same law from plain floats: an array-passing call costs more than the law
                     u, cs[L.CS_mu_hat] = feedback_step(kind, est, cs[L.CS_mu_hat], Nm, Fm, Mm, b, mu, contact, sF,
                                                        sM_eff, kmu, kN, v, vmax)

@@ -105,10 +105,11 @@ print("ok", r.summary()["steps"])
 
 
 def test_no_callee_is_compiled_again_for_a_literal_argument():
-    """A fresh process runs the paper's design (plain variant) and ``gripper_1khz`` (the noisy, delayed
-    sensor): no safegrasp function is compiled twice for argument types that differ only in literalness
-    (the tally with its counters' initial ``0``/``False``, the noise deviates of ``t = 0``, a word of the
-    noise stream)."""
+    """A fresh process runs the paper's design (plain variant) and ``gripper_1khz_preview`` (the preview law,
+    the noisy, delayed sensor): no safegrasp function is compiled twice for argument types that differ only in
+    literalness (the tally with its counters' initial ``0``/``False``, the noise deviates of ``t = 0``, a word
+    of the noise stream); and the preview law's variant without a setpoint gripper leaves its setpoint schedule
+    (the planner) out."""
     code = """
 from collections import defaultdict
 from numba.core import event, types
@@ -123,11 +124,14 @@ class Compiles(event.Listener):
         pass
 event.register("numba:compile", Compiles())
 sg.simulate(sg.load_design("paper_stationary", overrides={"sim.duration": 0.01}))
-sg.simulate(sg.load_design("gripper_1khz", overrides={"sim.duration": 0.05}))
+sg.simulate(sg.load_design("gripper_1khz_preview"))
 twice = {f: sigs for f, sigs in seen.items() if len(set(sigs)) < len(sigs)}
 assert not twice, twice
 assert {"safegrasp.simulation.record.tally", "safegrasp.physics.sensing.keyed_deviate",
-        "safegrasp.physics.sensing.fill_deviates"} <= set(seen), sorted(seen)
+        "safegrasp.physics.sensing.fill_deviates", "safegrasp.physics.controllers._preview",
+        "safegrasp.physics.controllers.law_step"} <= set(seen), sorted(seen)
+from safegrasp.physics import setpoint
+assert not setpoint.setpoint_law.overloads and not setpoint.plan_setpoint.overloads
 print("ok", len(seen))
 """
     with tempfile.TemporaryDirectory() as cache:
