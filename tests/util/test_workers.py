@@ -1,6 +1,8 @@
 """util/workers.py: tasks give the same results here and in spawned workers; closing stops the workers."""
 import operator
+import os
 import sys
+import time
 
 import pytest
 
@@ -35,9 +37,26 @@ def test_closing_the_generator_stops_the_workers(monkeypatch):
     procs = list(pools[0]._processes.values())
     assert procs and all(p.is_alive() for p in procs)
     gen.close()                                              # an interrupt or an error in the caller
-    for p in procs:
-        p.join(timeout=30)
-    assert not any(p.is_alive() for p in procs)
+    deadline = time.monotonic() + 30.0
+    while any(_running(p) for p in procs) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_running(p) for p in procs)
+
+
+def _running(p):
+    """Whether worker ``p`` still runs, asked of the OS: the pool's own thread reaps its stopped workers, and
+    ``Process.is_alive`` of a process reaped by another thread stays True (its waitpid finds no child)."""
+    try:
+        with open(f"/proc/{p.pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"      # a zombie has exited, not yet reaped
+    except FileNotFoundError:
+        return False                                                   # exited and reaped
+    except OSError:                                                    # no /proc: ask the signal layer
+        try:
+            os.kill(p.pid, 0)
+        except ProcessLookupError:
+            return False
+        return p.exitcode is None
 
 
 def test_dask_missing_is_one_line(monkeypatch):
