@@ -135,12 +135,12 @@ itself (~40 % of the compile; numba's SSA reconstruction and lowering of its
 numba's per-function lowering and LLVM code generation), and LLVM on the
 linked kernel (~20 %).
 
-Fourth step (main at 79b7972 against 70f122b, and against 438a6d3, the
+Fourth step (main at 79b7972 and 3fa5837 against 70f122b, and against 438a6d3, the
 version the issue timed; ``--repeat 3`` or 5, one source after the other, the
 machine idle, load 0.4 to 1.1).  This VM has a fast and a slow state, about 2.5x
 apart in compile time, that change from one minute to the next: the third
-step's 9.3 s was measured in the slow state; the rows below all in the fast
-one, in which 438a6d3 takes the issue's own figures (cold 20.0 s, warm 1.5 s,
+step's 9.3 s was measured in the slow state; the rows below in the fast
+one (but the pairs noted below the table), in which 438a6d3 takes the issue's own figures (cold 20.0 s, warm 1.5 s,
 against the issue's 19.5 s and 2.3 s):
 
 =========================  ==========  ===============  ===============  ==================  =========
@@ -151,21 +151,34 @@ paper_stationary, 438a6d3  0.90        16.6 s / 16.8 s  1.21 s / 1.41 s  15.4 s 
 paper_stationary, 70f122b  0.67, 1.04  5.7, 5.0 s       1.50, 1.29 s     4.35, 3.62 s (x5)   4.32, 3.60
 paper_stationary, 70f122b  0.42, 0.80  5.5, 4.6 s       1.63, 1.23 s     3.99, 3.27 s        3.96, 3.25
 paper_stationary, 79b7972  0.74, 0.86  4.8, 4.9 s       1.15, 1.63 s     3.65, 3.24 s        3.63, 3.21
+paper_stationary, 438a6d3  1.00        18.4 s / 18.5 s  1.42 s / 1.62 s  16.9 s (x2)         16.9 s
+paper_stationary, 3fa5837  1.00        4.69 s / 4.87 s  1.29 s / 1.49 s  3.41 s (x5)         3.39 s
 gripper_1khz_preview, 438  0.61        18.7 s / 18.9 s  1.28 s / 1.49 s  17.3 s              17.3 s
 gripper_1khz_preview, 70f  0.17, 0.96  13.6, 12.0 s     1.34, 1.26 s     12.2, 10.8 s        12.1, 10.8
 gripper_1khz_preview, 79b  0.98        11.8 s / 12.0 s  1.29 s / 1.49 s  10.5 s              10.5 s
+gripper_1khz_preview, 70f  0.43, 0.79  15.5, 20.1 s     1.64, 1.94 s     13.8, 18.1 s (x2)   13.7, 18.1
+gripper_1khz_preview, 3fa  0.69, 1.00  11.1, 12.7 s     1.64, 1.49 s     9.5, 11.2 s (x2)    9.5, 11.1
 =========================  ==========  ===============  ===============  ==================  =========
+
+(the last two pairs alternated 70f122b, 3fa5837, 70f122b, 3fa5837; the
+machine's state moved between them, the paired ratios are 0.69 and 0.62.)
 
 The goal is met for the first ``simulate`` a new user runs (the paper case of
 the README, built-in law, ideal sensor): 3.2 to 4.4 s above the warm run in
-the fast state, from 15 to 18.5 s; in the slow state it is about 2.5x that
-(the third step's 9.3 s).  It is not met by the preview law on the 1 kHz
-hardware loop (``gripper_1khz_preview``: 10.5 s, from 17.3 s), whose variant
-compiles ~90 functions (the preview law, its reflex, the noise generator, the
-setpoint planner).  This step's own share is small (3 to 8 %, within the
-noise of these timings; cProfile's count of numba's Python work: paper case
-15.5 M to 14.8 M calls, preview 38.4 M to 36.7 M):
+the fast state (3.4 s, median of 5, at 3fa5837), from 15 to 18.5 s; in the
+slow state it is about 2.5x that (the third step's 9.3 s).  It is not met by the preview law on the 1 kHz
+hardware loop (``gripper_1khz_preview``: 9.5 to 11.2 s, from 17.3 s), whose
+variant compiles ~75 functions (the preview law, its reflex, the noise generator).
+This step's share, counted as cProfile's count of numba's Python work,
+which the VM's state does not change: paper case 15.5 M to 14.8 M calls (-5 %,
+within the noise of the timings), preview 38.4 M to 32.7 M (-15 %; timed,
+the alternated pairs' ratios are 0.69 and 0.62, the state moving under them):
 
+* the preview law's variant without a setpoint gripper leaves the setpoint
+  schedule out (its planner, ~15 % of that compile): the simulator calls
+  ``controllers.law_step`` with its variant argument ``gripper``, which
+  numba prunes when it is ``None``; ``controller_step``, the Python API,
+  keeps both;
 * no callee compiled twice for a literal argument: numba types ``0`` and
   ``False`` as literals first and compiled the callee for them, then again
   for the unified type (the tally, from its counters' initial values; the
