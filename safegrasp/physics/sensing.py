@@ -142,20 +142,19 @@ def fill_deviates(key, j0, out, words):
     rest are left NaN there and finished as :func:`keyed_deviate` finishes
     them, from the same first word.
     """
-    o = out
-    # deviate (s, ch) hashes the counter 3*(j0 + s) + ch + 1, and 3*s + ch is its index q in `o`
+    # deviate (s, ch) hashes the counter 3*(j0 + s) + ch + 1, and 3*s + ch is its index q in `out`
     _hash_words(np.uint64(key) + (np.uint64(3) * np.uint64(j0) + np.uint64(1)) * _GOLDEN, words)
-    _rectangles(words, o)
+    _rectangles(words, out)
     # the NaNs found eight at a time (a test the compiler vectorises), then one by one in the fifth of the
     # groups that hold one (measured: 1.6 % of a noisy run less than a scalar scan)
-    n = o.size
+    n = out.size
     for g in range(0, n - 7, 8):
         bad = False
         for q in range(g, g + 8):
-            bad |= o[q] != o[q]
+            bad |= out[q] != out[q]
         if bad:
-            _finish(o, words, g, g + 8)
-    _finish(o, words, n - n % 8, n)
+            _finish(out, words, g, g + 8)
+    _finish(out, words, n - n % 8, n)
 
 
 @njit(**jitcache.INNER)

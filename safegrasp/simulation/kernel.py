@@ -249,8 +249,9 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
     if lawful is not None:
         xs, xn, pv, nx = law_start(P, Q)
     zero = np.int64(0)      # not the literal 0: numba would compile a callee once more for a literal argument
+    false = zero < 0        # the same for False (stop_code's flag, the tally's)
     custom = closed and kind == CUSTOM
-    bad = zero < 0          # False, typed bool as in the custom law's variant: stop_code is compiled once
+    bad = false
     u_lim = math.inf if setpoint else vmax      # on a setpoint gripper a custom law's command is a force (N)
     log = record and (kind == CUSTOM or not _log_in_history(every, rec))
     if gripper is not None and setpoint:
@@ -331,8 +332,8 @@ def run(P, Q, seg_t, seg_v, seg_a, N_sched, record, H, CL, S, law, preview, hard
     sumN = 0.0
     sumN2 = 0.0
     peakN = 0.0
-    last_slide = zero       # typed, not literal, as `zero`: tally is compiled once
-    was_stuck = zero < 0
+    last_slide = zero       # typed, not literal: tally is compiled once
+    was_stuck = false
     events = zero
     max_y = 0.0
     max_th = 0.0

@@ -1,6 +1,5 @@
 """util/workers.py: tasks give the same results here and in spawned workers; closing stops the workers."""
 import operator
-import os
 import sys
 import time
 
@@ -51,12 +50,8 @@ def _running(p):
             return f.read().rsplit(")", 1)[1].split()[0] != "Z"      # a zombie has exited, not yet reaped
     except FileNotFoundError:
         return False                                                   # exited and reaped
-    except OSError:                                                    # no /proc: ask the signal layer
-        try:
-            os.kill(p.pid, 0)
-        except ProcessLookupError:
-            return False
-        return p.exitcode is None
+    except OSError:                                                    # no /proc (not Linux)
+        return p.is_alive()
 
 
 def test_dask_missing_is_one_line(monkeypatch):
